@@ -92,7 +92,16 @@ def versions() -> dict[str, str]:
 
 
 def count(name: str, n: int) -> int:
-    env = dict(os.environ, PYTHONHASHSEED="0", DESMRTA_CACHE_DIR="")
+    # OpenBLAS worker threads spin while they wait for work, and under valgrind how long
+    # they spin depends on the thread scheduling: tens of millions of instructions that
+    # differ from one process to the next; one thread makes the count deterministic
+    env = dict(
+        os.environ,
+        PYTHONHASHSEED="0",
+        DESMRTA_CACHE_DIR="",
+        OPENBLAS_NUM_THREADS="1",
+        OMP_NUM_THREADS="1",
+    )
     env.pop("OPENBLAS_CORETYPE", None)
     # address-space randomisation moves the interpreter's allocations, and with them a few
     # hundred thousand instructions per process; without it two set-ups agree to 0.04 %
