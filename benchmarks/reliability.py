@@ -111,6 +111,8 @@ def summary(rows: Sequence[Row]) -> dict[str, Any]:
         "dups": sum(r["counters"]["duplicate_executions"] for r in rows),
         "owner_runs": sum(not i["unique_owner"] for i in inv),
         "conflicts": sum(len(r["invariant_details"]["owner_conflicts"]) for r in rows),
+        "longest": max((r["invariant_details"]["longest_conflict_s"] for r in rows), default=0.0),
+        "grace": max((r["invariant_details"]["grace_s"] for r in rows), default=float("nan")),
         "lost_runs": sum(not i["no_lost_task"] for i in inv),
         "m2_median": statistics.median(m2) if m2 else float("nan"),
         "m2": m2,
@@ -276,35 +278,40 @@ def latency_sweep(rows: list[Row], figs: dict[str, Any]) -> list[str]:
     strategies = [s for s in STRATEGIES if any(c[1] == s for c in cells)]
     out = [
         "| scenario | strategy | latency L [s] | runs | completed | runs with a unique-owner "
-        "violation | owner conflicts > grace | runs with a duplicate execution (total) | "
-        "deadlocks / livelocks | mission time median [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "violation | owner conflicts > grace | longest conflict [s] | grace [s] | runs with a "
+        "duplicate execution (total) | deadlocks / livelocks | mission time median [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     fig, axes = plt.subplots(2, len(scenarios), figsize=(6 * len(scenarios), 7), squeeze=False)
     for j, sc in enumerate(scenarios):
         series = {}
         for k, st in enumerate(strategies):
-            values, bad = [], []
+            values, longest, graces = [], [], []
             for x in ls:
                 s = summary(cells.get((sc, st, x), []))
                 values.append(s["m2"])
-                bad.append(s["owner_runs"] / max(1, s["n"]))
+                longest.append(s["longest"])
+                graces.append(s["grace"])
                 out.append(
                     f"| {sc} | {st} | {x:g} | {s['n']} | {s['completed']} | {s['owner_runs']} | "
-                    f"{s['conflicts']} | {s['dup_runs']} ({s['dups']}) | "
+                    f"{s['conflicts']} | {s['longest']:.2f} | {s['grace']:.2f} | "
+                    f"{s['dup_runs']} ({s['dups']}) | "
                     f"{s['deadlocks']} / {s['livelocks']} | {fmt(s['m2_median'])} |"
                 )
             series[st] = values
             width = 0.8 / len(strategies)
             axes[0][j].bar(
                 [i + (k - (len(strategies) - 1) / 2) * width for i in range(len(ls))],
-                bad,
+                longest,
                 width=width * 0.9,
                 color=COLOURS.get(st, "grey"),
             )
+        # the grace of each latency, across its group of bars
+        xs = range(len(ls))
+        axes[0][j].hlines(graces, [x - 0.45 for x in xs], [x + 0.45 for x in xs], color="black")
+        axes[0][j].text(0, graces[0], " grace", va="bottom", fontsize=8)
         axes[0][j].set_xticks(range(len(ls)), [f"{x:g}" for x in ls])
-        axes[0][j].set_ylim(0, 1.05)
-        axes[0][j].set_ylabel("share of runs with a unique-owner violation")
+        axes[0][j].set_ylabel("longest two-robot pursuit of a task [s]")
         axes[0][j].set_title(sc)
         axes[0][j].grid(axis="y", alpha=0.3)
         xlabel = "latency L [s] (jitter 0–L/2, reordering)"

@@ -10,8 +10,9 @@ shrinks a failure to a small schedule).
 The oracle (:func:`check`) is the run record's ``invariants``, with three allowances that
 no protocol can do without, each stated in the reproducer or in the trace:
 
-- *latency*: a conflict needs a round trip to resolve, so a schedule with a latency
-  distribution runs with ``invariants.grace_s`` raised by twice its latency bound;
+- *latency*: a conflict needs a message each way to resolve; the run's own invariant
+  allows for that (the grace grows with the latency bound, :func:`desmrta.invariants.grace_s`),
+  and the partition check below uses the same grace;
 - *partitions*: a team cut in two for longer than the heartbeat time-out takes the other
   side for dead and re-claims its tasks, by design, so while cut off both sides may pursue
   and do one task. What must hold is that ownership converges after the heal: no two
@@ -37,6 +38,7 @@ from desmrta.context import build_context
 from desmrta.errors import PluginError
 from desmrta.kernel import RunOutcome
 from desmrta.scenario import read_toml
+from desmrta.spec import LatencySpec
 
 T = TypeVar("T")
 XY = tuple[float, float]
@@ -95,6 +97,7 @@ class Target:
         crossings: two-point routes, each across some robot's path to some task.
         humans: the file's own people, as raw tables (added people extend the list).
         grace_s: the scenario's ``invariants.grace_s``.
+        grace_per_latency: its ``invariants.grace_per_latency``.
         latency_s: its ``comms.latency_s``.
         heartbeat_s: the period of heartbeats (a third of ``faults.heartbeat_timeout_s``).
         planning_s: the planning period.
@@ -106,6 +109,7 @@ class Target:
     crossings: tuple[tuple[XY, XY], ...] = ()
     humans: tuple[Mapping[str, Any], ...] = ()
     grace_s: float = 1.5
+    grace_per_latency: float = 2.0
     latency_s: float = 0.05
     heartbeat_s: float = 1.0
     planning_s: float = 0.5
@@ -138,6 +142,7 @@ def target(scenario: str | Path, *, horizon_s: float | None = None) -> Target:
         tuple(dict.fromkeys(crossings)),
         tuple(read_toml(path).get("humans", [])),
         spec.invariants.grace_s,
+        spec.invariants.grace_per_latency,
         spec.comms.latency_s,
         spec.faults.heartbeat_timeout_s / 3.0,
         1.0 / spec.rates.planning_hz,
@@ -190,20 +195,11 @@ class Schedule:
     partitions: tuple[Mapping[str, Any], ...] = ()
     walkers: tuple[Walker, ...] = ()
 
-    def latency_bound_s(self, default_s: float) -> float:
-        """A latency few messages exceed: the largest, or 3 means of an exponential."""
-        lat = self.latency
-        if lat is None:
-            return default_s
-        base = {"fixed": "value", "uniform": "high", "exponential": "mean"}[lat["kind"]]
-        value = float(lat.get(base, 0.0)) * (3.0 if lat["kind"] == "exponential" else 1.0)
-        return value + float(lat.get("jitter_s", 0.0))
-
     def grace_s(self, tgt: Target) -> float:
-        """The grace the run is checked with: the scenario's, plus a round trip."""
-        if self.latency is None:
-            return tgt.grace_s
-        return round(tgt.grace_s + 2.0 * self.latency_bound_s(tgt.latency_s) + 0.005, 2)
+        """The grace the run's invariant applies: the scenario's, plus its allowance for the
+        schedule's latency (the same sum as :func:`desmrta.invariants.grace_s`)."""
+        bound = LatencySpec(**self.latency).bound_s() if self.latency else tgt.latency_s
+        return tgt.grace_s + tgt.grace_per_latency * bound
 
     def settle_s(self, tgt: Target) -> float:
         """How long news needs once it can travel: the grace, a heartbeat (to hear that a
@@ -217,7 +213,6 @@ class Schedule:
             out.append(f"comms.loss_probability={self.loss_probability!r}")
         if self.latency is not None:
             out.append(f"faults.latency={toml_inline(dict(self.latency))}")
-            out.append(f"invariants.grace_s={self.grace_s(tgt)!r}")
         for key in ("robot_failures", "slowdowns", "partitions"):
             items = getattr(self, key)
             if items:

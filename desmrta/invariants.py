@@ -1,7 +1,10 @@
 """Invariants checked in every run, and the guards that stop a run that cannot end well.
 
 - ``unique_owner``: no task is pursued (driven to) by two living robots for longer than
-  ``invariants.grace_s``, the time a distributed conflict needs to resolve;
+  the time a distributed conflict needs to resolve: ``invariants.grace_s`` (planning steps,
+  time-outs) plus ``invariants.grace_per_latency`` message-latency bounds, because two
+  robots that claim a task in the same instant learn of each other only when a plan
+  arrives, and a claim made on a stale plan needs a message each way (:func:`grace_s`);
 - ``no_duplicate_execution``: no robot reaches a task that was already done;
 - ``no_lost_task``: every task is done, unless no living robot can reach it (reported as
   infeasible);
@@ -22,17 +25,27 @@ import simpy
 
 if TYPE_CHECKING:
     from desmrta.kernel import Run
+    from desmrta.spec import ScenarioSpec
+
+
+def grace_s(spec: ScenarioSpec) -> float:
+    """How long two robots may pursue one task before it is an owner conflict."""
+    lat = spec.faults.latency
+    bound = lat.bound_s() if lat is not None else spec.comms.latency_s
+    return spec.invariants.grace_s + spec.invariants.grace_per_latency * bound
 
 
 @dataclass
 class Monitor:
     stop: simpy.Event
     wall_start: float = field(default_factory=time.perf_counter)
-    #: task → when two living robots started pursuing it (while they still do)
-    overlaps: dict[str, float] = field(default_factory=dict)
+    #: task → when two living robots started pursuing it, and who (while they still do)
+    overlaps: dict[str, tuple[float, tuple[str, ...]]] = field(default_factory=dict)
     #: tasks of the current overlaps already reported as violations
     reported: set[str] = field(default_factory=set)
     violations: list[dict[str, Any]] = field(default_factory=list)
+    #: the longest time two robots pursued one task (resolved or not), and which
+    longest_conflict: tuple[float, str] = (0.0, "")
     deadlock: dict[str, Any] | None = None
     wall_tripped: bool = False
     _last_distance: float = 0.0
@@ -41,11 +54,12 @@ class Monitor:
 
 def monitor_process(env: simpy.Environment, run: Run, mon: Monitor) -> Generator[Any, None, None]:
     spec = run.spec.invariants
+    grace = grace_s(run.spec)
     period = 1.0 / run.spec.rates.planning_hz
     while True:
         yield env.timeout(period)
         now = float(env.now)
-        _check_owners(run, mon, now, spec.grace_s)
+        _check_owners(run, mon, now, grace)
         # the dead keep their distance in the sum: leaving it out would make a failure look
         # like going backwards, and the survivors would have to make up for it before any
         # progress counted (a lone survivor driving across the map was called deadlocked)
@@ -76,14 +90,22 @@ def _check_owners(run: Run, mon: Monitor, now: float, grace: float) -> None:
     for r in run.robots:
         if not r.dead and r.goal is not None:
             pursuers.setdefault(r.goal, []).append(r.id)
-    for task in list(mon.overlaps):
+    by_id = {r.id: r for r in run.robots}
+    for task, (since, pair) in list(mon.overlaps.items()):
         if len(pursuers.get(task, ())) < 2:
+            # it ended when one of the two changed its goal (or died), not at this check
+            left = [by_id[r] for r in pair if by_id[r].goal != task]
+            end = min((r.goal_since for r in left if not r.dead), default=now)
+            _note_length(mon, task, end - since)
             del mon.overlaps[task]
             mon.reported.discard(task)
     for task, robots in pursuers.items():
         if len(robots) < 2:
             continue
-        since = mon.overlaps.setdefault(task, now)
+        # it began when the later of the two set its goal (the check only notices it)
+        start = max(by_id[r].goal_since for r in robots)
+        since = mon.overlaps.setdefault(task, (start, tuple(robots)))[0]
+        _note_length(mon, task, now - since)
         # one violation per overlap (its start is not compared after rounding for the record)
         if now - since > grace and task not in mon.reported:
             mon.reported.add(task)
@@ -91,6 +113,11 @@ def _check_owners(run: Run, mon: Monitor, now: float, grace: float) -> None:
             run.trace.event(
                 now, "owner_conflict", task=task, robots=robots, since_s=round(since, 3)
             )
+
+
+def _note_length(mon: Monitor, task: str, length: float) -> None:
+    if length > mon.longest_conflict[0]:
+        mon.longest_conflict = (length, task)
 
 
 def _state(run: Run) -> list[dict[str, Any]]:
@@ -129,6 +156,8 @@ def report(run: Run, mon: Monitor, end: float) -> dict[str, Any]:
         "livelock": mon.wall_tripped or (hit_limit and bool(living)),
     }
     details = {
+        "grace_s": round(grace_s(run.spec), 4),
+        "longest_conflict_s": round(mon.longest_conflict[0], 4),
         "owner_conflicts": mon.violations,
         "infeasible_tasks": infeasible,
         "deadlock": mon.deadlock,

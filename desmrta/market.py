@@ -41,6 +41,8 @@ class PlanInfo:
     stamp: float
     active: str | None
     contracted: frozenset[str]
+    #: task → (when it entered that plan, its cost then): see :meth:`Market._they_win`
+    claims: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -98,6 +100,8 @@ class Market:
     others: dict[str, PlanInfo] = field(default_factory=dict)
     contracts: set[tuple[str, frozenset[str]]] = field(default_factory=set)
     contracted: set[str] = field(default_factory=set)
+    #: task → (when it entered this plan, its cost then)
+    claims: dict[str, tuple[float, float]] = field(default_factory=dict)
     rebid_open: dict[str, str] = field(default_factory=dict)
     buying: _Buying | None = None
     selling: dict[str, _Selling] = field(default_factory=dict)
@@ -251,6 +255,7 @@ class Market:
         self.plan = plan
         self.contracted &= set(plan)
         self.advertised = {t: ev.table.marginal(plan, t) for t in plan}
+        self.claims = {t: self.claims.get(t) or (agent.now, self.advertised[t]) for t in plan}
         if plan != old:
             agent.trace(
                 "plan",
@@ -269,6 +274,7 @@ class Market:
             stamp=agent.now,
             active=self.active,
             contracted=sorted(self.contracted),
+            claims={t: list(c) for t, c in self.claims.items()},
             # every plan repeats the tasks known done: a lost "done" is made good by the next
             # plan, even when the robot that did the task dies or is cut off meanwhile
             done=sorted(agent.known_done),
@@ -288,11 +294,13 @@ class Market:
         ev = self.evaluate(agent)
         self.plan = [t for t in self.plan if t in ev.tasks]
         self.advertised = {t: ev.table.marginal(self.plan, t) for t in self.plan}
+        self.claims = {t: c for t, c in self.claims.items() if t in self.advertised}
 
     def _drop(self, agent: RobotAgent, task: str, reason: str) -> None:
         was_active = task == self.active
         self.plan = [t for t in self.plan if t != task]
         self.advertised.pop(task, None)
+        self.claims.pop(task, None)
         self.contracted.discard(task)
         agent.trace("yield", task=task, reason=reason)
         if was_active:
@@ -326,6 +334,7 @@ class Market:
             float(p["stamp"]),
             p["active"],
             frozenset(p["contracted"]),
+            {t: (float(c[0]), float(c[1])) for t, c in p.get("claims", {}).items()},
         )
         self.others[msg.src] = info
         for t in list(self.plan):
@@ -348,9 +357,26 @@ class Market:
                 return False
             if theirs_locked and not mine_locked:
                 return True
+            if mine_locked and theirs_locked:
+                return self._their_claim_first(task, info)
         mine = (self.advertised.get(task, math.inf), self.robot_id)
         theirs = (info.costs.get(task, math.inf), info.robot)
         return theirs < mine
+
+    def _their_claim_first(self, task: str, info: PlanInfo) -> bool:
+        """Two robots driving to one task claimed it without knowing of each other (in the
+        same instant, or while their plans were on the way): the earlier claim stands, and
+        claims of the same instant go to the lower cost then (ties: lower id).
+
+        Costs change as robots drive and people move, so comparing today's cost with a plan
+        a latency old lets both robots keep the task (each reads the other's stale cost),
+        and comparing at the plans' stamps lets both yield (the order flips between the
+        stamps each side sees). A claim is fixed while it is held, so both sides compare
+        the same numbers and agree once one plan each way has arrived. A cheaper newcomer
+        can still buy the task by active coordination, as Hoplites moves active tasks."""
+        t_mine, c_mine = self.claims.get(task, (math.inf, math.inf))
+        t_theirs, c_theirs = info.claims.get(task, (info.stamp, info.costs.get(task, math.inf)))
+        return (t_theirs, c_theirs, info.robot) < (t_mine, c_mine, self.robot_id)
 
     def _on_done(self, agent: RobotAgent, msg: Message) -> None:
         self.learn_done(agent, msg.payload["task"])
@@ -367,11 +393,13 @@ class Market:
                     info.stamp,
                     None if info.active == task else info.active,
                     info.contracted - {task},
+                    info.claims,
                 )
         if task in self.plan:
             was_active = task == self.active
             self.plan = [t for t in self.plan if t != task]
             self.advertised.pop(task, None)
+            self.claims.pop(task, None)
             self.contracted.discard(task)
             if was_active and agent.goal == task:
                 agent.drop_goal("done elsewhere")

@@ -40,6 +40,8 @@ class Robot:
         self._cum: FloatArray = np.zeros(1)
         self.length = 0.0
         self.goal: str | None = None
+        #: when ``goal`` last changed (the invariant monitor times owner conflicts by it)
+        self.goal_since = 0.0
         self.stopped = False
         self.halted = False
         self.distance_m = 0.0
@@ -151,6 +153,8 @@ class Robot:
         self._cum = np.concatenate(([0.0], np.cumsum(seg)))
         self.length = float(self._cum[-1])
         self.s_ref = 0.0
+        if goal != self.goal:
+            self.goal_since = now
         self.goal = goal
         self._changed(now)
 
@@ -159,6 +163,7 @@ class Robot:
         self.freeze(now)
         self.path = None
         self.goal = None
+        self.goal_since = now
         self.halted = False
         self.length = self.s_ref = 0.0
         self._changed(now)
@@ -182,6 +187,7 @@ class Robot:
         self.dead = True
         self.path = None
         self.goal = None
+        self.goal_since = now
         self.length = self.s_ref = 0.0
         self._changed(now)
 
@@ -204,6 +210,7 @@ class Robot:
         goal = self.goal
         self.path = None
         self.goal = None
+        self.goal_since = now
         self.halted = False
         self.length = self.s_ref = 0.0
         self._changed(now)

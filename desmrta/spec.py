@@ -6,6 +6,7 @@ file into these, then checks them against the world.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -150,6 +151,17 @@ class LatencySpec:
         True, doc="messages on one link may overtake each other (false: FIFO per link)"
     )
 
+    def bound_s(self) -> float:
+        """A delay few messages exceed: the largest one, or for an exponential its 99.9th
+        percentile (mean × ln 1000), plus the jitter."""
+        if self.kind == "fixed":
+            base = self.value
+        elif self.kind == "uniform":
+            base = max(self.low, self.high)
+        else:
+            base = self.mean * math.log(1000.0)
+        return base + self.jitter_s
+
 
 @dataclass(frozen=True)
 class RobotFailure:
@@ -195,6 +207,12 @@ class InvariantsSpec:
 
     grace_s: float = spec_field(
         1.5, ge=0.0, doc="two robots may pursue one task this long while a conflict resolves"
+    )
+    grace_per_latency: float = spec_field(
+        2.0,
+        ge=0.0,
+        doc="the grace grows by this many message-latency bounds (a message each way); "
+        "0: a fixed grace",
     )
     deadlock_window_s: float = spec_field(
         60.0, gt=0.0, doc="no robot moving this long with tasks open is a deadlock"

@@ -273,7 +273,7 @@ CASES = [
     bad(
         "invariants-unknown-key",
         "invariants.grace",
-        "unknown key 'grace'; did you mean 'grace_s'?",
+        "unknown key 'grace'; did you mean 'grace_s' or 'grace_per_latency'?",
     ),
     # unknown plugin names, in the file or on the command line
     bad("unknown-strategy", "strategy", "unknown strategy 'greedyy'; did you mean 'greedy'?"),

@@ -190,9 +190,31 @@ def test_one_owner_conflict_is_reported_once_whatever_the_planning_rate() -> Non
         WORLDS / "arena-r1" / "r-i.toml",
         strategy="non-adaptive",
         seed=1,
-        overrides=["rates.planning_hz=3", 'faults.latency={kind="fixed", value=2.0}'],
+        overrides=[
+            "rates.planning_hz=3",
+            'faults.latency={kind="fixed", value=2.0}',
+            "invariants.grace_per_latency=0",
+        ],
     )
     conflicts = o.record["invariant_details"]["owner_conflicts"]
-    assert conflicts, "2 s latency must leave two robots on task1 past the grace"
+    assert conflicts, "2 s latency must leave two robots on task1 past a fixed 1.5 s grace"
     starts = [(c["task"], c["since_s"]) for c in conflicts]
     assert len(starts) == len(set(starts))
+
+
+@pytest.mark.parametrize("latency_s", [0.5, 1.0, 2.0])
+def test_a_conflict_resolves_within_the_latency_scaled_grace(latency_s: float) -> None:
+    """R-I's robots both start for task1; each learns of the other only when its plan
+    arrives (L plus jitter), and the loser acts at its next planning step. The conflict is
+    longer than L (it is real) and shorter than the grace the invariant allows for that
+    latency (1.5 s + 2 × (L + jitter)), so the run keeps a unique owner."""
+    lat = f'faults.latency={{kind="fixed", value={latency_s}, jitter_s={latency_s / 2}}}'
+    for seed in (1, 2, 3):
+        o = run_scenario(
+            WORLDS / "arena-r1" / "r-i.toml", strategy="arbr", seed=seed, overrides=[lat]
+        )
+        d = o.record["invariant_details"]
+        assert d["grace_s"] == pytest.approx(1.5 + 2 * 1.5 * latency_s)
+        assert latency_s <= d["longest_conflict_s"] <= latency_s * 1.5 + 0.5 + 1e-9
+        assert o.record["invariants"]["unique_owner"], d["owner_conflicts"]
+        assert o.record["invariants"]["no_duplicate_execution"]

@@ -629,6 +629,38 @@ def _plan_msg(
     return Message("plan", src, dst, stamp, payload)
 
 
+@pytest.mark.parametrize(
+    ("their_claim", "their_cost", "drop"),
+    [
+        ((0.0, 7.0), 3.0, True),  # claimed first: it stands though dearer when it was made
+        ((2.0, 3.0), 3.0, False),  # claimed after mine: mine stands though theirs is cheaper
+        ((1.0, 4.0), 9.0, True),  # same instant, cheaper then: their cost now does not count
+        ((1.0, 6.0), 1.0, False),  # same instant, dearer then
+    ],
+)
+def test_two_robots_driving_to_one_task_agree_by_their_claims(
+    their_claim: tuple[float, float], their_cost: float, drop: bool
+) -> None:
+    """Both drive to t1, each claimed without knowing of the other. Today's costs change as
+    they drive (the receiver's is 5 when it reads a plan stamped 3 s ago); the claims do not,
+    so both sides compare the same numbers and exactly one keeps the task."""
+    team = Team({"t1": (4.0, 0.0)})
+    team.add("r1", (0.0, 0.0))
+    team.add("r2", (10.0, 0.0))
+    m2, _ = team["r2"]
+    m2.plan, m2.advertised, m2.claims = ["t1"], {"t1": 5.0}, {"t1": (1.0, 5.0)}
+    msg = _plan_msg("r1", "r2", {"t1": their_cost}, stamp=3.0)
+    msg = Message("plan", "r1", "r2", 3.0, {**msg.payload, "claims": {"t1": list(their_claim)}})
+    team.deliver([msg])
+    assert ("t1" not in m2.plan) is drop
+    # the other side, reading r2's claim, decides the other way
+    m1, _ = team["r1"]
+    m1.plan, m1.advertised, m1.claims = ["t1"], {"t1": their_cost}, {"t1": their_claim}
+    back = _plan_msg("r2", "r1", {"t1": 5.0}, stamp=3.0)
+    team.deliver([Message("plan", "r2", "r1", 3.0, {**back.payload, "claims": {"t1": [1.0, 5.0]}})])
+    assert ("t1" in m1.plan) is drop
+
+
 def test_both_plan_the_task_and_the_lower_cost_keeps_it() -> None:
     team = _team()
     for rid in ("r1", "r2"):
@@ -691,6 +723,7 @@ def test_conflict_resolution_respects_locked_tasks(
     m2.plan = ["t1", "t0"] if mine_active else ["t0", "t1"]
     m2.advertised = {"t0": 1.0, "t1": 5.0}
     m2.contracted = {"t1"} if mine_contract else set()
+    m2.claims = {"t0": (0.0, 1.0), "t1": (0.0, 5.0)}  # claimed in the instant r1 did
     costs = {"t1": their_cost, "t9": 1.0} if their_active else {"t9": 1.0, "t1": their_cost}
     msg = _plan_msg("r1", "r2", costs, contracted=("t1",) if their_contract else ())
     team.deliver([msg])
