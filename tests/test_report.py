@@ -417,3 +417,35 @@ def test_report_needs_no_shared_state(study: tuple[Path, Path], tmp_path: Path) 
     a = (moved / "report" / "index.html").read_text()
     b = (rep / "index.html").read_text()
     assert embedded_pngs(a) == embedded_pngs(b)  # figures are deterministic
+
+
+def test_signed_rank_p_equals_scipys_wilcoxon() -> None:
+    """The enumerated sign-flip test gives scipy's p-value, ties and zeros included (the
+    cases scipy answers by a permutation test) and without them (passed to scipy)."""
+    import warnings
+
+    from scipy.stats import wilcoxon
+
+    from desmrta.report.stats import signed_rank_p
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    # scipy's reference is the slow permutation test (60 ms at 10 pairs): mostly small
+    # samples, a few at scipy's limit of 13 pairs and beyond it
+    sizes = [int(n) for n in rng.integers(1, 11, size=160)] + [12, 13, 13, 14, 20, 30] * 2
+    for trial, n in enumerate(sizes):
+        draws = [
+            rng.normal(size=n),
+            rng.integers(-3, 4, size=n).astype(float),
+            np.round(rng.normal(size=n), 1),
+            rng.choice([0.0, 1.5, -1.5, 2.0, -0.5], size=n),
+        ]
+        d = draws[trial % 4]
+        if not np.count_nonzero(d):
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = float(wilcoxon(d, zero_method="wilcox").pvalue)
+        assert signed_rank_p(d) == pytest.approx(ref, rel=1e-12), d
+        checked += 1
+    assert checked > 150

@@ -156,37 +156,67 @@ RISKS = "Risk over time per robot and task (cf. Fig. 7)"
 
 def _figures(src: Path, rows: list[dict[str, Any]], dest: Path) -> list[tuple[str, str, Path]]:
     """(section, caption, png) of every figure written, section by section."""
-    out: dict[str, list[tuple[str, str, Path]]] = {BOXES: [], TIMELINES: [], RISKS: []}
     ok = [r for r in rows if r.get("status") == "ok"]
     by_scen: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in ok:
         by_scen[str(r.get("scenario"))].append(r)
-    for i, (scen, rs) in enumerate(sorted(by_scen.items())):
-        png = dest / "img" / f"box-{i}.png"
-        figures.boxplots(scen, rs, png)
-        out[BOXES].append((BOXES, scen, png))
+    jobs: list[_Job] = [
+        ("box", scen, rs, src, dest / "img" / f"box-{i}.png")
+        for i, (scen, rs) in enumerate(sorted(by_scen.items()))
+    ]
     # the first run of each cell that finished and kept its trace (run 0 unless it failed)
     first: dict[str, dict[str, Any]] = {}
     for r in sorted(ok, key=lambda r: (int(r["run"]), int(r["index"]))):
         if r["cell"] not in first and (src / "traces" / f"{r['run_id']}.jsonl").exists():
             first[r["cell"]] = r
     for r in sorted(first.values(), key=lambda r: int(r["index"])):
-        tpath = src / "traces" / f"{r['run_id']}.jsonl"
-        trace = [
-            json.loads(line) for line in tpath.read_text(encoding="utf-8").splitlines() if line
-        ]
         params = _params(r)
         title = (
             f"{r['scenario']}{' ' + params if params else ''} "
             f"{code(r['strategy'], r['perception'])} run {r['run']} (seed {r['seed']})"
         )
-        png = dest / "img" / f"timeline-{r['run_id']}.png"
-        figures.timeline(title, r, trace, png)
-        out[TIMELINES].append((TIMELINES, title, png))
-        png = dest / "img" / f"risk-{r['run_id']}.png"
-        if figures.risk_plot(title, trace, png):
-            out[RISKS].append((RISKS, title, png))
+        jobs.append(("run", title, [r], src, dest / "img"))
+    out: dict[str, list[tuple[str, str, Path]]] = {BOXES: [], TIMELINES: [], RISKS: []}
+    for made in _map(_render, jobs):
+        for fig in made:
+            out[fig[0]].append(fig)
     return [fig for section in out.values() for fig in section]
+
+
+#: ("box", scenario, its rows, study folder, png) or ("run", title, [row], study folder, img dir)
+_Job = tuple[str, str, list[dict[str, Any]], Path, Path]
+
+
+def _render(job: _Job) -> list[tuple[str, str, Path]]:
+    kind, title, rs, src, target = job
+    if kind == "box":
+        figures.boxplots(title, rs, target)
+        return [(BOXES, title, target)]
+    r = rs[0]
+    tpath = src / "traces" / f"{r['run_id']}.jsonl"
+    trace = [json.loads(line) for line in tpath.read_text(encoding="utf-8").splitlines() if line]
+    made = [(TIMELINES, title, target / f"timeline-{r['run_id']}.png")]
+    figures.timeline(title, r, trace, made[0][2])
+    risk = target / f"risk-{r['run_id']}.png"
+    if figures.risk_plot(title, trace, risk):
+        made.append((RISKS, title, risk))
+    return made
+
+
+def _map(fn: Any, jobs: list[_Job]) -> list[list[tuple[str, str, Path]]]:
+    """``fn`` over ``jobs`` in order, on every core where processes can be forked: the
+    figures are most of a report's time (54 of them for the paper study, 80 ms each),
+    and each is drawn from its own rows and trace, so they are drawn side by side."""
+    import multiprocessing as mp
+    import os
+
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers < 2 or "fork" not in mp.get_all_start_methods():
+        return [fn(j) for j in jobs]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
+        return list(pool.map(fn, jobs, chunksize=1))
 
 
 def _params(row: dict[str, Any]) -> str:

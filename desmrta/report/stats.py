@@ -150,6 +150,37 @@ def _pairs(keys: Sequence[tuple[str, str]]) -> list[tuple[tuple[str, str], tuple
     return out
 
 
+def signed_rank_p(d: np.ndarray) -> float:
+    """Two-sided p-value of the Wilcoxon signed-rank test of ``d`` (zeros dropped), equal
+    to ``scipy.stats.wilcoxon(d, zero_method="wilcox").pvalue``.
+
+    Where scipy answers with an exact permutation test (ties or zeros, at most 13 pairs:
+    most comparisons of a study with 10 runs per cell), it calls the statistic once per
+    sign pattern from Python, 2 s of a 240-run report; here the 2ⁿ sign patterns are
+    enumerated in one product, with scipy's tolerance for comparing to the observed sum.
+    Every other case goes to scipy.
+    """
+    from scipy.stats import rankdata, wilcoxon
+
+    nz = d[d != 0]
+    m = len(nz)
+    ties = len(np.unique(np.abs(nz))) < m
+    if len(d) > 13 or m == 0 or not (ties or m < len(d)):
+        with warnings.catch_warnings():
+            # tiny samples make scipy warn; the caller's note says what matters
+            warnings.simplefilter("ignore")
+            return float(wilcoxon(d, zero_method="wilcox").pvalue)
+    ranks = rankdata(np.abs(nz))
+    observed = float(ranks[nz > 0].sum())
+    # row k: observation i counted positive when bit i of k is set
+    positive = (np.arange(2**m)[:, None] >> np.arange(m)) & 1
+    null = positive @ ranks
+    gamma = abs(np.finfo(float).eps * 100 * observed)
+    less = np.count_nonzero(null <= observed + gamma) / 2**m
+    greater = np.count_nonzero(null >= observed - gamma) / 2**m
+    return float(min(1.0, 2 * min(less, greater)))
+
+
 def _compare(
     scen: str,
     params: str,
@@ -173,13 +204,8 @@ def _compare(
     if nonzero == 0:
         note = "identical in every pair"
     else:
-        from scipy.stats import wilcoxon
-
         try:
-            with warnings.catch_warnings():
-                # tiny samples and ties make scipy warn; the note below says what matters
-                warnings.simplefilter("ignore")
-                p = float(wilcoxon(d, zero_method="wilcox").pvalue)
+            p = signed_rank_p(d)
         except ValueError:
             p = None
         if n < MIN_PAIRS:
