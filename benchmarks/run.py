@@ -258,6 +258,46 @@ def bench_study(quick: bool) -> list[dict[str, Any]]:
     return out
 
 
+def bench_ceiling(quick: bool) -> dict[str, Any]:
+    """The local executor against a raw two-process ceiling: the paper study's 240 runs
+    split between two forked processes that run them in a loop (no pool, no journal, no
+    manifest), after the same warm-up; medians of three."""
+    import multiprocessing as mp
+
+    from desmrta.study.runner import run_study
+    from desmrta.study.spec import load_study
+    from desmrta.study.worker import execute
+
+    study = ROOT / "studies" / "paper.toml"
+    tasks = load_study(study).tasks
+
+    def half(k: int) -> None:
+        for t in tasks[k::2]:
+            execute(t)
+
+    def raw() -> float:
+        ctx = mp.get_context("fork")
+        t0 = time.perf_counter()
+        procs = [ctx.Process(target=half, args=(k,)) for k in (0, 1)]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join()
+        return time.perf_counter() - t0
+
+    def local() -> float:
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            run_study(study, Path(d) / "out", jobs=2, progress=False)
+            return time.perf_counter() - t0
+
+    local()  # warm-up: fields into this process's cache, which the forks inherit
+    walls = [(local(), raw()) for _ in range(1 if quick else 3)]
+    study_s = statistics.median(w[0] for w in walls)
+    raw_s = statistics.median(w[1] for w in walls)
+    return {"runs": len(tasks), "local_s": study_s, "raw_s": raw_s, "efficiency": raw_s / study_s}
+
+
 # --- output -----------------------------------------------------------------------------------
 
 
@@ -338,6 +378,14 @@ def markdown(res: dict[str, Any]) -> str:
             f"| {row['executor']} | {row['jobs']} | {row['runs']} | {row['wall_s']:.2f} | "
             f"{row['runs_per_s']:.1f} |"
         )
+    c = res.get("ceiling")
+    if c:
+        lines += [
+            "",
+            f"Local executor against a raw two-process ceiling (`studies/paper.toml`, "
+            f"{c['runs']} runs): {c['local_s']:.2f} s against {c['raw_s']:.2f} s, "
+            f"{100 * c['efficiency']:.0f} % of the ceiling.",
+        ]
     lines += [
         "",
         f"Peak resident memory of the benchmark process: {res['peak_rss_mb']:.0f} MB.",
@@ -359,6 +407,8 @@ def main(argv: list[str] | None = None) -> int:
     res["event_loop"] = bench_event_loop(args.quick)
     res["runs"] = bench_runs(args.quick)
     res["study"] = bench_study(args.quick)
+    if not args.quick:
+        res["ceiling"] = bench_ceiling(args.quick)
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     text = markdown(res)
     print(text)
