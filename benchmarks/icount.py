@@ -88,7 +88,20 @@ def versions() -> dict[str, str]:
         "shapely": shapely.__version__,
         "simpy": simpy.__version__,
         "machine": platform.machine(),
+        # numpy picks its SIMD kernels by CPU: another model may run other code
+        "cpu": _cpu_model(),
     }
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
 
 
 def count(name: str, n: int) -> int:

@@ -283,6 +283,8 @@ def bench_ceiling(quick: bool) -> dict[str, Any]:
             p.start()
         for p in procs:
             p.join()
+        if any(p.exitcode for p in procs):
+            raise RuntimeError("a ceiling process failed: its time would flatter the ceiling")
         return time.perf_counter() - t0
 
     def local() -> float:

@@ -35,23 +35,31 @@ class PathRisk:
     sigma: FloatArray
 
 
+#: predicted position covariances: (N, W, 2, 2), or their entries (xx, xy, yy), each (N, W)
+Covariances = FloatArray | tuple[FloatArray, FloatArray, FloatArray]
+
+
 def gaussian_overlap(
-    points: FloatArray, means: FloatArray, covs: FloatArray, social_cov: FloatArray
+    points: FloatArray, means: FloatArray, covs: Covariances, social_cov: FloatArray
 ) -> FloatArray:
     """Closed-form ∬ N(x_w − x) 𝒩(x; μ, Σ) dx for every (person, waypoint).
 
     Args:
         points: (W, 2) waypoints.
         means: (N, W, 2) predicted person positions at each waypoint's time.
-        covs: (N, W, 2, 2) predicted position covariances.
+        covs: predicted position covariances, (N, W, 2, 2) or their entries (xx, xy, yy).
         social_cov: (N, 2, 2) social Gaussian covariance S of each person.
 
     Returns:
         (N, W) overlaps (dimensionless; 1 when a point sits on a perfectly known person).
     """
-    s = social_cov[:, None, :, :]
-    c = s + covs  # (N, W, 2, 2)
-    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    if isinstance(covs, tuple):
+        xx, xy, yy = covs
+    else:
+        xx, xy, yy = covs[..., 0, 0], covs[..., 0, 1], covs[..., 1, 1]
+    a = social_cov[:, None, 0, 0] + xx
+    b = social_cov[:, None, 0, 1] + xy
+    d = social_cov[:, None, 1, 1] + yy
     det_c = a * d - b * b
     dx = points[None, :, 0] - means[..., 0]
     dy = points[None, :, 1] - means[..., 1]
@@ -75,7 +83,8 @@ def path_risks(
     Args:
         paths: waypoints (W_p, 2) of each path.
         times: arrival time (W_p,) at each waypoint.
-        predict: ``times (T,) -> (means (N, T, 2), covs (N, T, 2, 2))`` (a tracker's predict).
+        predict: ``times (T,) -> (means (N, T, 2), covariances)``, the covariances as
+            (N, T, 2, 2) or their entries (a tracker's ``predict`` or ``predict_blocks``).
         social_cov: (N, 2, 2) social covariance S per tracked person.
         speeds: (N,) estimated speed of each tracked person.
         epsilon: contribution below which a person does not count for σ.

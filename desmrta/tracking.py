@@ -228,22 +228,33 @@ class Tracker:
 
     def predict(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Predicted position means (N, T, 2) and covariances (N, T, 2, 2) at ``times`` (T,)."""
+        mean, (xx, xy, yy) = self.predict_blocks(times)
+        cov = np.empty((*xx.shape, 2, 2))
+        cov[..., 0, 0], cov[..., 1, 1] = xx, yy
+        cov[..., 0, 1] = cov[..., 1, 0] = xy
+        return mean, cov
+
+    def predict_blocks(
+        self, times: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray]]:
+        """:meth:`predict` with the covariances as their three distinct entries (xx, xy, yy),
+        each (N, T): what the risk needs, without the (N, T, 2, 2) array (at 200 people
+        and a robot's 8 paths the 2 × 2 blocks were a fifth of a hospital run)."""
         times = np.asarray(times, dtype=float)
         n = len(self.ids)
         if n == 0:
-            return np.zeros((0, len(times), 2)), np.zeros((0, len(times), 2, 2))
+            z = np.zeros((0, len(times)))
+            return np.zeros((0, len(times), 2)), (z, z, z)
         dt = np.maximum(times[None, :] - self.t[:, None], 0.0)  # (N, T)
         mean = self.x[:, None, :2] + dt[..., None] * self.x[:, None, 2:]
-        p = self.p
-        pxx = p[:, None, :2, :2]
-        pxv = p[:, None, :2, 2:]
-        pvx = p[:, None, 2:, :2]
-        pvv = p[:, None, 2:, 2:]
-        d = dt[..., None, None]
-        # position block of F P Fᵀ + Q, with F = [[I, dt·I], [0, I]]
-        cov = pxx + d * (pxv + pvx) + d * d * pvv
-        cov = cov + (self.q * dt**3 / 3.0)[..., None, None] * np.eye(2)
-        return mean, cov
+        p = self.p[:, None]  # (N, 1, 4, 4)
+        q = self.q * dt**3 / 3.0
+        # the position block of F P Fᵀ + Q, F = [[I, dt·I], [0, I]], entry by entry (the
+        # same operations in the same order as the block form: equal to the last bit)
+        xx = p[..., 0, 0] + dt * (p[..., 0, 2] + p[..., 2, 0]) + dt * dt * p[..., 2, 2] + q
+        xy = p[..., 0, 1] + dt * (p[..., 0, 3] + p[..., 2, 1]) + dt * dt * p[..., 2, 3]
+        yy = p[..., 1, 1] + dt * (p[..., 1, 3] + p[..., 3, 1]) + dt * dt * p[..., 3, 3] + q
+        return mean, (xx, xy, yy)
 
     def speeds(self) -> FloatArray:
         """Estimated speed of each track (N,)."""

@@ -238,3 +238,29 @@ def test_a_path_without_waypoints_has_no_risk(where: str) -> None:
     for i, p in enumerate(layout):
         assert risk.gamma[i] == pytest.approx(alone if len(p) else 0.0)
         assert risk.sigma[i] == (1.0 if len(p) else 0.0)
+
+
+def test_the_risk_from_covariance_entries_equals_the_risk_from_the_blocks() -> None:
+    """The market passes the tracker's ``predict_blocks`` (the three entries of each 2 × 2
+    covariance); the risk must be the one of the full blocks to the last bit."""
+    from desmrta.spec import TrackingSpec
+    from desmrta.tracking import Tracker
+
+    rng = np.random.default_rng(11)
+    ids = [f"h{i}" for i in range(9)]
+    tracker = Tracker(TrackingSpec())
+    for k in range(15):
+        tracker.update(0.1 * k, ids, rng.normal(0.0, 3.0, (9, 2)))
+    ts = np.sort(rng.uniform(0.0, 20.0, 50))
+    mean, cov = tracker.predict(ts)
+    mean_b, (xx, xy, yy) = tracker.predict_blocks(ts)
+    assert np.array_equal(mean, mean_b)
+    assert np.array_equal(cov[..., 0, 0], xx) and np.array_equal(cov[..., 1, 1], yy)
+    assert np.array_equal(cov[..., 0, 1], xy) and np.array_equal(cov[..., 1, 0], xy)
+    paths = [rng.uniform(-5.0, 5.0, (n, 2)) for n in (0, 7, 30)]
+    times = [np.sort(rng.uniform(0.0, 20.0, len(p))) for p in paths]
+    social = np.broadcast_to(np.eye(2) * 0.4, (9, 2, 2)).copy()
+    full = path_risks(paths, times, tracker.predict, social, tracker.speeds())
+    blocks = path_risks(paths, times, tracker.predict_blocks, social, tracker.speeds())
+    assert np.array_equal(full.gamma, blocks.gamma)
+    assert np.array_equal(full.per_human, blocks.per_human)
