@@ -98,7 +98,7 @@ class Target:
         humans: the file's own people, as raw tables (added people extend the list).
         grace_s: the scenario's ``invariants.grace_s``.
         grace_per_latency: its ``invariants.grace_per_latency``.
-        latency_s: its ``comms.latency_s``.
+        latency_s: its latency bound (``comms.latency_s``, or its ``faults.latency``'s).
         heartbeat_s: the period of heartbeats (a third of ``faults.heartbeat_timeout_s``).
         planning_s: the planning period.
     """
@@ -143,7 +143,8 @@ def target(scenario: str | Path, *, horizon_s: float | None = None) -> Target:
         tuple(read_toml(path).get("humans", [])),
         spec.invariants.grace_s,
         spec.invariants.grace_per_latency,
-        spec.comms.latency_s,
+        # the scenario's own latency bound, as the run's invariant takes it
+        spec.faults.latency.bound_s() if spec.faults.latency else spec.comms.latency_s,
         spec.faults.heartbeat_timeout_s / 3.0,
         1.0 / spec.rates.planning_hz,
     )

@@ -38,11 +38,12 @@ def grace_s(spec: ScenarioSpec) -> float:
 @dataclass
 class Monitor:
     stop: simpy.Event
+    grace: float = 0.0
     wall_start: float = field(default_factory=time.perf_counter)
-    #: task → when two living robots started pursuing it, and who (while they still do)
-    overlaps: dict[str, tuple[float, tuple[str, ...]]] = field(default_factory=dict)
-    #: tasks of the current overlaps already reported as violations
-    reported: set[str] = field(default_factory=set)
+    #: task → robot → since when it pursues the task (living robots only)
+    pursuing: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: conflicts already reported: (task, robot, robot, start)
+    reported: set[tuple[str, str, str, float]] = field(default_factory=set)
     violations: list[dict[str, Any]] = field(default_factory=list)
     #: the longest time two robots pursued one task (resolved or not), and which
     longest_conflict: tuple[float, str] = (0.0, "")
@@ -52,14 +53,32 @@ class Monitor:
     _last_progress_t: float = 0.0
 
 
+def watch(run: Run, mon: Monitor) -> None:
+    """Time owner conflicts from the robots' goal changes (exact, and rare events), so a
+    conflict is a pair of robots pursuing one task together, from the later of their two
+    starts until the first of them turns away or dies."""
+    mon.grace = grace_s(run.spec)
+
+    def goal_changed(robot: Any, old: str | None, new: str | None, now: float) -> None:
+        if old is not None:
+            others = mon.pursuing.get(old, {})
+            since = others.pop(robot.id, now)
+            for other, other_since in others.items():
+                _conflict(run, mon, old, (robot.id, other), max(since, other_since), now)
+        if new is not None and not robot.dead:
+            mon.pursuing.setdefault(new, {})[robot.id] = now
+
+    for r in run.robots:
+        r.on_goal = goal_changed
+
+
 def monitor_process(env: simpy.Environment, run: Run, mon: Monitor) -> Generator[Any, None, None]:
     spec = run.spec.invariants
-    grace = grace_s(run.spec)
     period = 1.0 / run.spec.rates.planning_hz
     while True:
         yield env.timeout(period)
         now = float(env.now)
-        _check_owners(run, mon, now, grace)
+        _check_owners(run, mon, now)
         # the dead keep their distance in the sum: leaving it out would make a failure look
         # like going backwards, and the survivors would have to make up for it before any
         # progress counted (a lone survivor driving across the map was called deadlocked)
@@ -85,34 +104,30 @@ def monitor_process(env: simpy.Environment, run: Run, mon: Monitor) -> Generator
             return
 
 
-def _check_owners(run: Run, mon: Monitor, now: float, grace: float) -> None:
-    pursuers: dict[str, list[str]] = {}
-    for r in run.robots:
-        if not r.dead and r.goal is not None:
-            pursuers.setdefault(r.goal, []).append(r.id)
-    by_id = {r.id: r for r in run.robots}
-    for task, (since, pair) in list(mon.overlaps.items()):
-        if len(pursuers.get(task, ())) < 2:
-            # it ended when one of the two changed its goal (or died), not at this check
-            left = [by_id[r] for r in pair if by_id[r].goal != task]
-            end = min((r.goal_since for r in left if not r.dead), default=now)
-            _note_length(mon, task, end - since)
-            del mon.overlaps[task]
-            mon.reported.discard(task)
-    for task, robots in pursuers.items():
-        if len(robots) < 2:
+def _check_owners(run: Run, mon: Monitor, now: float) -> None:
+    """Report the conflicts still going on that have outlived the grace."""
+    for task, who in mon.pursuing.items():
+        if len(who) < 2:
             continue
-        # it began when the later of the two set its goal (the check only notices it)
-        start = max(by_id[r].goal_since for r in robots)
-        since = mon.overlaps.setdefault(task, (start, tuple(robots)))[0]
-        _note_length(mon, task, now - since)
-        # one violation per overlap (its start is not compared after rounding for the record)
-        if now - since > grace and task not in mon.reported:
-            mon.reported.add(task)
-            mon.violations.append({"task": task, "robots": robots, "since_s": round(since, 3)})
-            run.trace.event(
-                now, "owner_conflict", task=task, robots=robots, since_s=round(since, 3)
-            )
+        robots = sorted(who)
+        for i, a in enumerate(robots):
+            for b in robots[i + 1 :]:
+                _conflict(run, mon, task, (a, b), max(who[a], who[b]), now)
+
+
+def _conflict(
+    run: Run, mon: Monitor, task: str, pair: tuple[str, str], start: float, now: float
+) -> None:
+    """Two robots pursued ``task`` together from ``start`` until ``now`` (so far)."""
+    _note_length(mon, task, now - start)
+    a, b = sorted(pair)
+    key = (task, a, b, start)
+    # one violation per conflict, however often it is seen
+    if now - start > mon.grace and key not in mon.reported:
+        mon.reported.add(key)
+        since = round(start, 3)
+        mon.violations.append({"task": task, "robots": [a, b], "since_s": since})
+        run.trace.event(now, "owner_conflict", task=task, robots=[a, b], since_s=since)
 
 
 def _note_length(mon: Monitor, task: str, length: float) -> None:
@@ -156,7 +171,7 @@ def report(run: Run, mon: Monitor, end: float) -> dict[str, Any]:
         "livelock": mon.wall_tripped or (hit_limit and bool(living)),
     }
     details = {
-        "grace_s": round(grace_s(run.spec), 4),
+        "grace_s": round(mon.grace, 4),
         "longest_conflict_s": round(mon.longest_conflict[0], 4),
         "owner_conflicts": mon.violations,
         "infeasible_tasks": infeasible,

@@ -17,7 +17,7 @@ from desmrta.context import RunContext
 from desmrta.errors import InternalError, PluginError
 from desmrta.faults import failure_process, heartbeat_process, slowdown_process
 from desmrta.interfaces import Strategy
-from desmrta.invariants import Monitor, monitor_process
+from desmrta.invariants import Monitor, monitor_process, watch
 from desmrta.invariants import report as invariants_report
 from desmrta.mission import Mission, TaskState, Trace
 from desmrta.robot import Robot, motion_process
@@ -157,6 +157,7 @@ def simulate(ctx: RunContext) -> RunOutcome:
         for i in range(len(run.robots)):
             env.process(heartbeat_process(env, run, i))
     monitor = Monitor(stop=env.event())
+    watch(run, monitor)
     env.process(monitor_process(env, run, monitor))
     limit = env.timeout(spec.time_limit_s)
     env.run(until=simpy.AnyOf(env, [mission.all_done, limit, monitor.stop]))

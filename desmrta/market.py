@@ -41,7 +41,7 @@ class PlanInfo:
     stamp: float
     active: str | None
     contracted: frozenset[str]
-    #: task → (when it entered that plan, its cost then): see :meth:`Market._they_win`
+    #: locked task → (when it became locked, its cost then): see :meth:`Market._they_win`
     claims: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
 
@@ -100,7 +100,7 @@ class Market:
     others: dict[str, PlanInfo] = field(default_factory=dict)
     contracts: set[tuple[str, frozenset[str]]] = field(default_factory=set)
     contracted: set[str] = field(default_factory=set)
-    #: task → (when it entered this plan, its cost then)
+    #: locked task (active, or under contract) → (when it became locked, its cost then)
     claims: dict[str, tuple[float, float]] = field(default_factory=dict)
     rebid_open: dict[str, str] = field(default_factory=dict)
     buying: _Buying | None = None
@@ -135,7 +135,7 @@ class Market:
             paths = [agent.path(t) for t in reachable]
             times = [agent.waypoint_times(p) for p in paths]
             social = agent.social_cost.covariances(tracker.velocities())
-            risk = path_risks(paths, times, tracker.predict, social, tracker.speeds())
+            risk = path_risks(paths, times, tracker.predict_blocks, social, tracker.speeds())
         else:
             risk = PathRisk(
                 np.zeros(len(reachable)), np.zeros((len(reachable), 0)), np.zeros(len(reachable))
@@ -255,7 +255,6 @@ class Market:
         self.plan = plan
         self.contracted &= set(plan)
         self.advertised = {t: ev.table.marginal(plan, t) for t in plan}
-        self.claims = {t: self.claims.get(t) or (agent.now, self.advertised[t]) for t in plan}
         if plan != old:
             agent.trace(
                 "plan",
@@ -266,7 +265,21 @@ class Market:
         self.broadcast_plan(agent)
         self.execute(agent)
 
+    def _lock_claims(self, now: float) -> None:
+        """Stamp each task as it becomes locked (the plan's first, or under contract) and
+        forget the stamp when it stops being locked: a claim says since when a robot has
+        been driving to a task, or held it under contract."""
+        locked = set(self.contracted)
+        if self.plan:
+            locked.add(self.plan[0])
+        self.claims = {
+            t: self.claims.get(t) or (now, self.advertised.get(t, math.inf))
+            for t in self.plan
+            if t in locked
+        }
+
     def broadcast_plan(self, agent: RobotAgent) -> None:
+        self._lock_claims(agent.now)
         agent.broadcast(
             "plan",
             tasks=list(self.plan),
@@ -282,6 +295,7 @@ class Market:
 
     def execute(self, agent: RobotAgent) -> None:
         """Drive to the plan's first task (or stand still without one)."""
+        self._lock_claims(agent.now)
         if self.active is None:
             if agent.goal is not None:
                 agent.drop_goal("no plan")
@@ -294,13 +308,11 @@ class Market:
         ev = self.evaluate(agent)
         self.plan = [t for t in self.plan if t in ev.tasks]
         self.advertised = {t: ev.table.marginal(self.plan, t) for t in self.plan}
-        self.claims = {t: c for t, c in self.claims.items() if t in self.advertised}
 
     def _drop(self, agent: RobotAgent, task: str, reason: str) -> None:
         was_active = task == self.active
         self.plan = [t for t in self.plan if t != task]
         self.advertised.pop(task, None)
-        self.claims.pop(task, None)
         self.contracted.discard(task)
         agent.trace("yield", task=task, reason=reason)
         if was_active:
@@ -337,6 +349,7 @@ class Market:
             {t: (float(c[0]), float(c[1])) for t, c in p.get("claims", {}).items()},
         )
         self.others[msg.src] = info
+        self._lock_claims(agent.now)  # the plan may have moved on since it was last sent
         for t in list(self.plan):
             if t in info.tasks and self._they_win(t, info):
                 self._drop(agent, t, f"conflict with {msg.src}")
@@ -365,8 +378,9 @@ class Market:
 
     def _their_claim_first(self, task: str, info: PlanInfo) -> bool:
         """Two robots driving to one task claimed it without knowing of each other (in the
-        same instant, or while their plans were on the way): the earlier claim stands, and
-        claims of the same instant go to the lower cost then (ties: lower id).
+        same instant, or while their plans were on the way): the earlier claim (the time
+        the task became locked) stands, and claims of the same instant go to the lower
+        cost then (ties: lower id).
 
         Costs change as robots drive and people move, so comparing today's cost with a plan
         a latency old lets both robots keep the task (each reads the other's stale cost),
@@ -399,7 +413,6 @@ class Market:
             was_active = task == self.active
             self.plan = [t for t in self.plan if t != task]
             self.advertised.pop(task, None)
-            self.claims.pop(task, None)
             self.contracted.discard(task)
             if was_active and agent.goal == task:
                 agent.drop_goal("done elsewhere")
@@ -534,8 +547,10 @@ class Market:
             if c < best_c:
                 best_i, best_c = i, c
         plan.insert(best_i, task)
-        if len(plan) > agent.market.max_plan_length:
-            plan = plan[: agent.market.max_plan_length]
+        while len(plan) > agent.market.max_plan_length:
+            # the plan's last other task goes back to the team, not the one just bought
+            # (the seller has dropped it: cut here, nobody would hold it)
+            plan.pop(max(i for i, t in enumerate(plan) if t != task))
         self.contracted.add(task)
         self._adopt(agent, plan, ev, f"bought from {msg.src}")
 

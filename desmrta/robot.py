@@ -40,8 +40,9 @@ class Robot:
         self._cum: FloatArray = np.zeros(1)
         self.length = 0.0
         self.goal: str | None = None
-        #: when ``goal`` last changed (the invariant monitor times owner conflicts by it)
-        self.goal_since = 0.0
+        #: called as ``(robot, old goal, new goal, now)`` whenever the goal changes (the
+        #: invariant monitor times owner conflicts by it)
+        self.on_goal: Callable[[Robot, str | None, str | None, float], None] | None = None
         self.stopped = False
         self.halted = False
         self.distance_m = 0.0
@@ -153,17 +154,19 @@ class Robot:
         self._cum = np.concatenate(([0.0], np.cumsum(seg)))
         self.length = float(self._cum[-1])
         self.s_ref = 0.0
-        if goal != self.goal:
-            self.goal_since = now
-        self.goal = goal
+        self._set_goal(goal, now)
         self._changed(now)
+
+    def _set_goal(self, goal: str | None, now: float) -> None:
+        old, self.goal = self.goal, goal
+        if old != goal and self.on_goal is not None:
+            self.on_goal(self, old, goal, now)
 
     def clear(self, now: float) -> None:
         """Drop the goal and stand still."""
         self.freeze(now)
         self.path = None
-        self.goal = None
-        self.goal_since = now
+        self._set_goal(None, now)
         self.halted = False
         self.length = self.s_ref = 0.0
         self._changed(now)
@@ -186,8 +189,7 @@ class Robot:
         self.freeze(now)
         self.dead = True
         self.path = None
-        self.goal = None
-        self.goal_since = now
+        self._set_goal(None, now)
         self.length = self.s_ref = 0.0
         self._changed(now)
 
@@ -209,8 +211,7 @@ class Robot:
             self.xy_ref = (float(end[0]), float(end[1]))
         goal = self.goal
         self.path = None
-        self.goal = None
-        self.goal_since = now
+        self._set_goal(None, now)
         self.halted = False
         self.length = self.s_ref = 0.0
         self._changed(now)

@@ -218,3 +218,47 @@ def test_a_conflict_resolves_within_the_latency_scaled_grace(latency_s: float) -
         assert latency_s <= d["longest_conflict_s"] <= latency_s * 1.5 + 0.5 + 1e-9
         assert o.record["invariants"]["unique_owner"], d["owner_conflicts"]
         assert o.record["invariants"]["no_duplicate_execution"]
+
+
+def test_an_owner_conflict_is_a_pair_timed_from_goal_changes() -> None:
+    """A and B drive to T from 0 s; B turns away at 0.6 s and C joins at 0.8 s. Two short
+    conflicts (0.6 s, then A with C), not one 1.5 s violation; A with C becomes one when
+    it outlives the 1.2 s grace, timed from 0.8 s; a robot that dies ends its conflicts."""
+    from types import SimpleNamespace
+
+    import simpy
+
+    from desmrta.invariants import Monitor, _check_owners, watch
+
+    events: list[dict[str, Any]] = []
+    trace = SimpleNamespace(event=lambda t, kind, **kw: events.append({"t": t, **kw}))
+    robots = {rid: SimpleNamespace(id=rid, dead=False, on_goal=None) for rid in "ABC"}
+    spec = SimpleNamespace(
+        faults=SimpleNamespace(latency=None),
+        comms=SimpleNamespace(latency_s=0.0),
+        invariants=SimpleNamespace(grace_s=1.2, grace_per_latency=2.0),
+    )
+    run = SimpleNamespace(spec=spec, robots=list(robots.values()), trace=trace)
+    mon = Monitor(stop=simpy.Environment().event())
+    watch(cast(Any, run), mon)
+
+    def goal(rid: str, old: str | None, new: str | None, t: float) -> None:
+        robots[rid].on_goal(robots[rid], old, new, t)
+
+    goal("A", None, "T", 0.0)
+    goal("B", None, "T", 0.0)
+    _check_owners(cast(Any, run), mon, 0.5)
+    goal("B", "T", "U", 0.6)
+    goal("C", None, "T", 0.8)
+    for t in (1.0, 1.5):
+        _check_owners(cast(Any, run), mon, t)
+    assert mon.violations == []
+    assert mon.longest_conflict == (pytest.approx(0.7), "T")  # A with C, so far
+    _check_owners(cast(Any, run), mon, 2.5)
+    assert mon.violations == [{"task": "T", "robots": ["A", "C"], "since_s": 0.8}]
+    _check_owners(cast(Any, run), mon, 3.0)  # still going: reported once
+    robots["C"].dead = True
+    goal("C", "T", None, 3.2)
+    assert len(mon.violations) == 1 and len(events) == 1
+    assert mon.longest_conflict == (pytest.approx(2.4), "T")
+    assert mon.pursuing["T"] == {"A": 0.0}

@@ -883,3 +883,42 @@ def test_a_tracked_person_on_the_path_raises_the_cost_by_its_risk() -> None:
     w = team.spec.risk_weight_m
     assert ev.direct_cost["t1"] == pytest.approx(4.0 + w * ev.gamma["t1"])
     assert ev.table.cost(["t1"]) == pytest.approx(ev.direct_cost["t1"])
+
+
+def test_a_claim_is_stamped_when_the_task_becomes_locked() -> None:
+    """A task queued behind the active one is not claimed: it is contested by cost. Its
+    claim starts when the robot starts driving to it (or buys it under contract)."""
+    from desmrta.market import Market
+
+    m = Market("r1")
+    m.plan, m.advertised = ["t0", "t1"], {"t0": 2.0, "t1": 6.0}
+    m._lock_claims(0.0)
+    assert m.claims == {"t0": (0.0, 2.0)}
+    m.plan, m.advertised = ["t1"], {"t1": 4.0}  # t0 done at 7 s: on to t1
+    m._lock_claims(7.0)
+    m._lock_claims(9.0)  # a later step keeps the stamp
+    assert m.claims == {"t1": (7.0, 4.0)}
+    m.plan, m.advertised, m.contracted = ["t1", "t2"], {"t1": 4.0, "t2": 3.0}, {"t2"}
+    m._lock_claims(10.0)
+    assert m.claims == {"t1": (7.0, 4.0), "t2": (10.0, 3.0)}
+
+
+def test_a_task_bought_into_a_full_plan_stays_in_it() -> None:
+    """The plan filled up between accept and confirm, and the bought task's best place is
+    last: the trim to ``max_plan_length`` must give back another task, not the one the
+    seller has just dropped (nobody would hold it)."""
+    from dataclasses import replace
+
+    from desmrta.market import _Buying
+
+    team = Team({"t0": (1.0, 0.0), "t1": (9.0, 0.0)}, spec=replace(MarketSpec(), max_plan_length=1))
+    team.add("r1", (10.0, 0.0))
+    team.add("r2", (0.0, 0.0))
+    m2, a2 = team["r2"]
+    m2.replan(a2, "start")
+    assert m2.plan == ["t0"]
+    m2.buying = _Buying("r2#0", "t1", "r1", False, "accepted")
+    confirm = Message("confirm", "r1", "r2", 0.0, {"nid": "r2#0", "task": "t1", "price": 5.0})
+    team.deliver([confirm])
+    assert m2.plan == ["t1"]
+    assert m2.contracted == {"t1"}

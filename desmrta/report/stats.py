@@ -165,7 +165,8 @@ def signed_rank_p(d: np.ndarray) -> float:
     nz = d[d != 0]
     m = len(nz)
     ties = len(np.unique(np.abs(nz))) < m
-    if len(d) > 13 or m == 0 or not (ties or m < len(d)):
+    exact = len(d) <= 13 and m > 0 and (ties or m < len(d)) and bool(np.isfinite(d).all())
+    if not exact:
         with warnings.catch_warnings():
             # tiny samples make scipy warn; the caller's note says what matters
             warnings.simplefilter("ignore")
