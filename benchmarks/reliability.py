@@ -22,12 +22,13 @@ import tempfile
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ROOT / "studies"
+T = TypeVar("T")
 DOC = ROOT / "docs" / "reliability.md"
 IMG = ROOT / "docs" / "img"
 STRATEGIES = ("non-adaptive", "arbr", "greedy")
@@ -81,6 +82,12 @@ def grouped(rows: Iterable[Row], *keys: Callable[[Row], Any]) -> dict[tuple[Any,
     for r in rows:
         out[tuple(k(r) for k in keys)].append(r)
     return dict(out)
+
+
+def present(order: Iterable[T], cells: Iterable[tuple[Any, ...]], i: int) -> list[T]:
+    """The values of ``order`` that stand at position ``i`` of some cell key, in order."""
+    keys = {c[i] for c in cells}
+    return [v for v in order if v in keys]
 
 
 def param(key: str) -> Callable[[Row], Any]:
@@ -235,8 +242,8 @@ def loss_sweep(rows: list[Row], figs: dict[str, Any]) -> list[str]:
     key = param("comms.loss_probability")
     ps = sorted({key(r) for r in rows})
     cells = grouped(rows, scen, strat, key)
-    scenarios = [s for s in SCENARIOS.values() if any(c[0] == s for c in cells)]
-    strategies = [s for s in STRATEGIES if any(c[1] == s for c in cells)]
+    scenarios = present(SCENARIOS.values(), cells, 0)
+    strategies = present(STRATEGIES, cells, 1)
     out = [
         "| scenario | strategy | p | runs | completed | deadlocks | livelocks | runs with a "
         "duplicate execution (total) | runs with a unique-owner violation | mission time "
@@ -274,8 +281,8 @@ def latency_sweep(rows: list[Row], figs: dict[str, Any]) -> list[str]:
 
     ls = sorted({lat(r) for r in rows})
     cells = grouped(rows, scen, strat, lat)
-    scenarios = [s for s in SCENARIOS.values() if any(c[0] == s for c in cells)]
-    strategies = [s for s in STRATEGIES if any(c[1] == s for c in cells)]
+    scenarios = present(SCENARIOS.values(), cells, 0)
+    strategies = present(STRATEGIES, cells, 1)
     out = [
         "| scenario | strategy | latency L [s] | runs | completed | runs with a unique-owner "
         "violation | owner conflicts > grace | longest conflict [s] | grace [s] | runs with a "
@@ -329,9 +336,9 @@ def death_sweep(rows: list[Row], folder: Path, figs: dict[str, Any]) -> list[str
     at = param("faults.robot_failures[0].at_s")
     mode = param("faults.robot_failures[0].mode")
     cells = grouped(rows, mode, at, strat)
-    modes = [m for m in ("announced", "silent") if any(c[0] == m for c in cells)]
+    modes = present(("announced", "silent"), cells, 0)
     times = sorted({at(r) for r in rows})
-    strategies = [s for s in STRATEGIES if any(c[2] == s for c in cells)]
+    strategies = present(STRATEGIES, cells, 2)
     out = [
         "| mode | dies at [s] | strategy | runs | every task done by the survivors | tasks it "
         "held (mean) | first held task in a survivor's plan, median / max [s] | reallocation "
@@ -395,7 +402,7 @@ def partition_sweep(
         heal_of = param("faults.partitions[0].to_s")
         heals = sorted({heal_of(r) for r in rows})
         cells = grouped(rows, heal_of, strat)
-        strategies = [s for s in STRATEGIES if any(c[1] == s for c in cells)]
+        strategies = present(STRATEGIES, cells, 1)
         sc = scen(rows[0])
         series = {}
         for st in strategies:

@@ -36,6 +36,7 @@ import numpy as np
 from desmrta.api import prepare, run_scenario
 from desmrta.context import build_context
 from desmrta.errors import PluginError
+from desmrta.invariants import latency_bound_s
 from desmrta.kernel import RunOutcome
 from desmrta.scenario import read_toml
 from desmrta.spec import LatencySpec
@@ -143,8 +144,7 @@ def target(scenario: str | Path, *, horizon_s: float | None = None) -> Target:
         tuple(read_toml(path).get("humans", [])),
         spec.invariants.grace_s,
         spec.invariants.grace_per_latency,
-        # the scenario's own latency bound, as the run's invariant takes it
-        spec.faults.latency.bound_s() if spec.faults.latency else spec.comms.latency_s,
+        latency_bound_s(spec),
         spec.faults.heartbeat_timeout_s / 3.0,
         1.0 / spec.rates.planning_hz,
     )

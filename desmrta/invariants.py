@@ -28,11 +28,16 @@ if TYPE_CHECKING:
     from desmrta.spec import ScenarioSpec
 
 
+def latency_bound_s(spec: ScenarioSpec) -> float:
+    """A message delay few messages exceed: ``faults.latency``'s bound, or else the fixed
+    ``comms.latency_s``."""
+    lat = spec.faults.latency
+    return lat.bound_s() if lat is not None else spec.comms.latency_s
+
+
 def grace_s(spec: ScenarioSpec) -> float:
     """How long two robots may pursue one task before it is an owner conflict."""
-    lat = spec.faults.latency
-    bound = lat.bound_s() if lat is not None else spec.comms.latency_s
-    return spec.invariants.grace_s + spec.invariants.grace_per_latency * bound
+    return spec.invariants.grace_s + spec.invariants.grace_per_latency * latency_bound_s(spec)
 
 
 @dataclass
