@@ -261,6 +261,11 @@ CASES = [
     # invariant checks and run guards
     bad("invariants-negative-grace", "invariants.grace_s", "expected a number ≥ 0, found -1.0"),
     bad(
+        "invariants-negative-grace-per-latency",
+        "invariants.grace_per_latency",
+        "expected a number ≥ 0, found -0.5",
+    ),
+    bad(
         "invariants-zero-deadlock-window",
         "invariants.deadlock_window_s",
         "expected a number > 0, found 0.0",
