@@ -60,7 +60,7 @@ box = shapely.box(0, 0, 40, 20)
 grid = rasterise(World("b", Path("."), box, box.boundary, content_hash="b"), 0.05, 0.375)
 scenario = Path(root) / "worlds" / "arena-r1" / "r-i.toml"
 work = {
-    "risk": lambda i: path_risks(paths, times, predict, s, speeds),
+    "risk": lambda i: path_risks(paths, times, predict, s, speeds, impact_level=10 / 77),
     "tracking": lambda i: tr.update(0.1 * (i + 1), ids, zs[i + 1]),
     "fmm": lambda i: compute_field(grid, (35.0, 15.0)),
     "run": lambda i: run_scenario(scenario, strategy="arbr", perception="conic", seed=1),

@@ -62,7 +62,9 @@ def bench_risk(quick: bool) -> dict[str, Any]:
     speeds = np.hypot(vel[:, 0], vel[:, 1])
     triples = n_tasks * n_wp * n_h
     repeat = 20 if quick else 200
-    full = timeit(lambda: path_risks(paths, times, predict, s, speeds), repeat=repeat)
+    full = timeit(
+        lambda: path_risks(paths, times, predict, s, speeds, impact_level=10 / 77), repeat=repeat
+    )
     pts = np.concatenate(paths)
     ts = np.concatenate(times)
     mean, cov = predict(ts)

@@ -66,6 +66,11 @@ class RobotAgent:
         return self._run.ctx.social_cost
 
     @property
+    def waypoint_spacing_m(self) -> float:
+        """Arc length between the waypoints of :meth:`path` (the risk sums over them)."""
+        return self._run.spec.navigation.spacing_m
+
+    @property
     def planning_period_s(self) -> float:
         return 1.0 / self._run.spec.rates.planning_hz
 

@@ -146,15 +146,30 @@ class PerceptionModel(Protocol):
 
 
 class SocialCostShape(Protocol):
-    """The proxemic Gaussian of each person: peak ``amplitude``, covariance per person."""
+    """A person's social cost: the Gaussian N the risk integrates (peak 1, covariance S
+    per person), and the ground-truth costmap the metrics read."""
 
     @property
     def amplitude(self) -> float:
-        """Peak cost A, in costmap units."""
+        """Peak costmap value A, in costmap units."""
+        ...
+
+    @property
+    def cutoff(self) -> float:
+        """Costmap values below this are not written; a point is in a social area when its
+        value is at least this (0 < cutoff ≤ amplitude)."""
         ...
 
     def covariances(self, humans_vel: FloatArray) -> FloatArray:
         """(H, 2, 2) covariance S of each person's social Gaussian, given velocities (H, 2)."""
+        ...
+
+    def costmap(
+        self, points: FloatArray, humans_xy: FloatArray, humans_vel: FloatArray
+    ) -> FloatArray:
+        """Ground-truth costmap value at ``points`` (..., 2) given people (..., H, 2) with
+        NaN rows for absent people, and their velocities (..., H, 2): (...,) values, 0
+        outside every social area."""
         ...
 
 
@@ -209,6 +224,8 @@ class MetricInputs:
         robot_ids: the robots, in scenario order.
         robot_xy: (R, T, 2) true robot positions.
         robot_moving: (R, T) whether each robot is moving at each sample.
+        robot_holding: (R, T) whether each robot holds a task (has a goal) at each sample,
+            moving or not (the reports' robustness column counts these samples).
         human_ids: the people, in scenario order.
         human_xy: (T, H, 2) true positions, NaN while a person is absent.
         human_vel: (T, H, 2) true velocities (0 while absent).
@@ -229,6 +246,7 @@ class MetricInputs:
     distance_m: FloatArray
     mission_time_s: float
     finished: bool
+    robot_holding: BoolArray | None = None
 
 
 class Metric(Protocol):

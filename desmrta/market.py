@@ -26,7 +26,7 @@ import numpy as np
 
 from desmrta.agent import RobotAgent
 from desmrta.comms import Message
-from desmrta.interfaces import FloatArray
+from desmrta.interfaces import BoolArray, FloatArray
 from desmrta.plans import CostTable, best_plan
 from desmrta.risk import PathRisk, path_risks
 
@@ -59,6 +59,9 @@ class Evaluation:
     human_ids: list[str]
     per_human: FloatArray
     speeds: FloatArray
+    #: (tasks, people): whether each person impacts each task's path (reaches the costmap's
+    #: cutoff at one waypoint in expectation)
+    impacts: BoolArray
 
 
 @dataclass
@@ -110,6 +113,7 @@ class Market:
     bid_log: dict[str, float] = field(default_factory=dict)
     _nid: itertools.count = field(default_factory=itertools.count)
     _between: dict[tuple[str, str], float] = field(default_factory=dict)
+    _unprofitable: list[str] = field(default_factory=list)
 
     # -- evaluation ---------------------------------------------------------------------
 
@@ -131,24 +135,40 @@ class Market:
             near = sorted((t for t in reachable if t not in self.plan), key=lambda t: dist[t])
             keep = set(self.plan) | set(near[: max(0, limit - len(self.plan))])
             reachable = [t for t in reachable if t in keep]
+        shape = agent.social_cost
         if len(tracker) and reachable:
             paths = [agent.path(t) for t in reachable]
             times = [agent.waypoint_times(p) for p in paths]
-            social = agent.social_cost.covariances(tracker.velocities())
-            risk = path_risks(paths, times, tracker.predict_blocks, social, tracker.speeds())
+            social = shape.covariances(tracker.velocities())
+            # σ reads the speed of the people whose motion is significant: a standing
+            # person's estimated speed is filter noise, not motion (docs/model.md)
+            speeds = np.where(tracker.moving(), tracker.speeds(), 0.0)
+            risk = path_risks(
+                paths,
+                times,
+                tracker.predict_blocks,
+                social,
+                speeds,
+                impact_level=shape.cutoff / shape.amplitude,
+            )
         else:
+            n = len(reachable)
             risk = PathRisk(
-                np.zeros(len(reachable)), np.zeros((len(reachable), 0)), np.zeros(len(reachable))
+                np.zeros(n), np.zeros((n, 0)), np.zeros(n), np.zeros((n, 0), dtype=bool)
             )
         gamma = dict.fromkeys(tasks, 0.0)
         sigma = dict.fromkeys(tasks, 0.0)
         per_human = np.zeros((len(tasks), len(tracker)))
+        impacts = np.zeros((len(tasks), len(tracker)), dtype=bool)
         index = {t: i for i, t in enumerate(tasks)}
         for j, t in enumerate(reachable):
             gamma[t] = float(risk.gamma[j])
             sigma[t] = float(risk.sigma[j])
             per_human[index[t]] = risk.per_human[j]
-        w = agent.market.risk_weight_m
+            impacts[index[t]] = risk.impacts[j]
+        # f(γ) = λ·Δs·γ: γ·Δs is the path's length through personal space (a pass through a
+        # known person is σ_s·√(2π) = 1.25 m), so bids do not change with the spacing
+        w = agent.market.risk_weight * agent.waypoint_spacing_m
         risk_cost = {t: w * gamma[t] for t in tasks}
         between = {a: {b: self._dist_between(agent, a, b) for b in tasks if b != a} for a in tasks}
         table = CostTable(dist, between, risk_cost, agent.market.revenue)
@@ -164,6 +184,7 @@ class Market:
             list(tracker.ids),
             per_human,
             tracker.speeds().copy(),
+            impacts,
         )
         self.last_eval = ev
         return ev
@@ -238,7 +259,31 @@ class Market:
             if not lost:
                 break
             candidates = [t for t in candidates if t not in lost]
+        self._note_unprofitable(agent, plan, candidates, ev)
         self._adopt(agent, list(plan), ev, reason)
+
+    def _note_unprofitable(
+        self, agent: RobotAgent, plan: tuple[str, ...], candidates: list[str], ev: Evaluation
+    ) -> None:
+        """Trace the tasks this robot leaves although nobody holds them, because no plan
+        with them has a positive balance (eq. 1: risk can outweigh the revenue); once per
+        change of that set, so a crowd that keeps a task unprofitable is one event."""
+        left = sorted(
+            t
+            for t in candidates
+            if t not in plan
+            and math.isfinite(ev.dist[t])
+            and self.holder(t) is None
+            and ev.table.balance([t]) <= 0
+        )
+        if left != self._unprofitable:
+            self._unprofitable = left
+            if left:
+                agent.trace(
+                    "unprofitable",
+                    tasks=left,
+                    balances={t: round(ev.table.balance([t]), 3) for t in left},
+                )
 
     def _outbid(self, task: str, table: CostTable, plan: tuple[str, ...]) -> bool:
         mine = (table.marginal(plan, task), self.robot_id)
@@ -665,7 +710,10 @@ class Market:
         mine = ev.table.insertion(
             self.plan, task, agent.market.max_plan_length, self.active is not None
         )
-        if mine + self.trade_margin_m < float(p["cost"]):
+        # a rebid re-opens the task to the team: whoever is the best candidate takes it
+        # (eq. 8's "r_j = argmin_r(c_tₐ,r)"), without the margin that keeps unsolicited
+        # trades from thrashing; the holder is stopped and asked for it
+        if mine < float(p["cost"]) - 1e-9:
             self.request(agent, task, msg.src, lift=True, rid=p["rid"])
 
     # -- introspection ----------------------------------------------------------------------

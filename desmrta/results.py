@@ -27,14 +27,16 @@ def metric_inputs(run: Run, end_s: float, step_s: float) -> MetricInputs:
     t = sample_times(end_s, step_s)
     xy = np.zeros((len(run.robots), len(t), 2))
     moving = np.zeros((len(run.robots), len(t)), dtype=bool)
+    holding = np.zeros((len(run.robots), len(t)), dtype=bool)
     for r in run.robots:
-        xy[r.index], moving[r.index] = r.trajectory(t)
+        xy[r.index], moving[r.index], holding[r.index] = r.trajectory(t)
     human_xy, human_vel = ctx.crowd.states_at(t)
     return MetricInputs(
         t=t,
         robot_ids=run.robot_ids,
         robot_xy=xy,
         robot_moving=moving,
+        robot_holding=holding,
         human_ids=ctx.crowd.ids,
         human_xy=human_xy,
         human_vel=human_vel,

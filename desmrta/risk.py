@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from desmrta.interfaces import FloatArray
+from desmrta.interfaces import BoolArray, FloatArray
 
 
 @dataclass(frozen=True)
@@ -26,13 +26,16 @@ class PathRisk:
     Attributes:
         gamma: (P,) total risk per path.
         per_human: (P, N) risk contributed by each tracked person.
-        sigma: (P,) social uncertainty: the largest speed among the people whose
-            contribution exceeds ``epsilon`` (0 if none).
+        sigma: (P,) social uncertainty: the largest speed among the people who impact the
+            path (0 if none).
+        impacts: (P, N) whether each person impacts each path: its overlap reaches
+            ``impact_level`` at some waypoint.
     """
 
     gamma: FloatArray
     per_human: FloatArray
     sigma: FloatArray
+    impacts: BoolArray
 
 
 #: predicted position covariances: (N, W, 2, 2), or their entries (xx, xy, yy), each (N, W)
@@ -76,7 +79,7 @@ def path_risks(
     social_cov: FloatArray,
     speeds: FloatArray,
     *,
-    epsilon: float = 0.05,
+    impact_level: float,
 ) -> PathRisk:
     """Risk of each path (eq. 2), vectorised over paths × waypoints × people.
 
@@ -86,13 +89,20 @@ def path_risks(
         predict: ``times (T,) -> (means (N, T, 2), covariances)``, the covariances as
             (N, T, 2, 2) or their entries (a tracker's ``predict`` or ``predict_blocks``).
         social_cov: (N, 2, 2) social covariance S per tracked person.
-        speeds: (N,) estimated speed of each tracked person.
-        epsilon: contribution below which a person does not count for σ.
+        speeds: (N,) each tracked person's speed as σ reads it.
+        impact_level: a person impacts a path when its overlap at one waypoint reaches
+            this (the paper's "γ_h > 0", which a full Gaussian always meets: the costmap's
+            cutoff over its peak gives it a meaning, docs/model.md).
     """
     n_paths = len(paths)
     n_h = len(speeds)
     if n_paths == 0 or n_h == 0:
-        return PathRisk(np.zeros(n_paths), np.zeros((n_paths, n_h)), np.zeros(n_paths))
+        return PathRisk(
+            np.zeros(n_paths),
+            np.zeros((n_paths, n_h)),
+            np.zeros(n_paths),
+            np.zeros((n_paths, n_h), dtype=bool),
+        )
     counts = np.array([len(p) for p in paths])
     pts = np.concatenate(paths)
     ts = np.concatenate(times)
@@ -103,9 +113,11 @@ def path_risks(
     # of waypoints (out of range), and equal consecutive starts would not sum to zero
     nonempty = counts > 0
     per_human = np.zeros((n_paths, n_h))
+    peak = np.zeros((n_paths, n_h))
     if nonempty.any():
         per_human[nonempty] = np.add.reduceat(overlap, starts[nonempty], axis=1).T  # (P, N)
+        peak[nonempty] = np.maximum.reduceat(overlap, starts[nonempty], axis=1).T
     gamma = per_human.sum(axis=1)
-    contributes = per_human > epsilon
-    sigma = np.where(contributes, speeds[None, :], 0.0).max(axis=1)
-    return PathRisk(gamma, per_human, sigma)
+    impacts = peak >= impact_level
+    sigma = np.where(impacts, speeds[None, :], 0.0).max(axis=1)
+    return PathRisk(gamma, per_human, sigma, impacts)

@@ -57,6 +57,7 @@ class Robot:
         self.log_t: list[float] = [0.0]
         self.log_xy: list[XY] = [start]
         self.log_moving: list[bool] = [False]
+        self.log_holding: list[bool] = [False]
 
     # -- state ----------------------------------------------------------------------------
 
@@ -221,6 +222,7 @@ class Robot:
         self.log_t.append(t)
         self.log_xy.append(xy)
         self.log_moving.append(moving_after)
+        self.log_holding.append(self.goal is not None)
 
     def _changed(self, now: float) -> None:
         self._log(now, self.xy_ref, self.moving)
@@ -232,11 +234,13 @@ class Robot:
         self._interrupt_pending = True
         proc.interrupt("command")
 
-    def trajectory(self, times: FloatArray) -> tuple[FloatArray, np.ndarray]:
-        """Positions (T, 2) and moving flags (T,) at ``times`` from the motion log."""
+    def trajectory(self, times: FloatArray) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+        """Positions (T, 2), moving flags (T,) and holding-a-goal flags (T,) at ``times``
+        from the motion log."""
         lt = np.asarray(self.log_t)
         lxy = np.asarray(self.log_xy)
         lm = np.asarray(self.log_moving)
+        lh = np.asarray(self.log_holding)
         # several knots may share a time (commands in one instant): the last one holds
         idx = np.searchsorted(lt, times, side="right") - 1
         idx = np.clip(idx, 0, len(lt) - 1)
@@ -247,7 +251,7 @@ class Robot:
         w = np.where(dt > 0, (times - t0) / np.where(dt > 0, dt, 1.0), 0.0)
         w = np.where(lm[idx], np.clip(w, 0.0, 1.0), 0.0)
         xy = lxy[idx] * (1 - w)[:, None] + lxy[nxt] * w[:, None]
-        return xy, lm[idx]
+        return xy, lm[idx], lh[idx]
 
 
 def motion_process(

@@ -82,7 +82,11 @@ class HumanSpec:
 class RatesSpec:
     perception_hz: float = spec_field(10.0, gt=0.0, doc="perception update rate per robot")
     planning_hz: float = spec_field(2.0, gt=0.0, doc="planning step rate (the paper's k)")
-    metric_step_s: float = spec_field(0.1, gt=0.0, doc="ground-truth metric sampling step")
+    metric_step_s: float = spec_field(
+        0.032,
+        gt=0.0,
+        doc="ground-truth metric step (Webots' basic time step; M4 counts these steps)",
+    )
 
 
 @dataclass(frozen=True)
@@ -93,10 +97,20 @@ class NavigationSpec:
     clearance_margin_m: float = spec_field(
         0.05, ge=0.0, doc="extra inflation so a rasterised path never grazes a wall"
     )
-    waypoint_spacing_m: float = spec_field(0.25, gt=0.0, doc="path resampling step")
+    waypoint_spacing_m: float | None = spec_field(
+        None,
+        gt=0.0,
+        doc="arc length between a path's waypoints (risk sums over them); default: the grid "
+        "resolution, the planner's own waypoints",
+    )
     safety_radius_m: float = spec_field(
         0.5, ge=0.0, doc="halt while a person's centre is this close ahead"
     )
+
+    @property
+    def spacing_m(self) -> float:
+        """The waypoint spacing in force: ``waypoint_spacing_m``, else the grid resolution."""
+        return self.waypoint_spacing_m if self.waypoint_spacing_m is not None else self.resolution_m
 
 
 @dataclass(frozen=True)
@@ -117,13 +131,25 @@ class TrackingSpec:
         "wanders by about √q ≈ 0.3 m/s per second",
     )
     initial_speed_std_mps: float = spec_field(1.0, gt=0.0, doc="prior σ of a new track's velocity")
+    motion_confidence: float = spec_field(
+        0.99,
+        gt=0.0,
+        lt=1.0,
+        doc="a track counts as moving when its speed is non-zero at this confidence "
+        "(v̂ᵀ P_v⁻¹ v̂ ≥ the χ²₂ quantile): the speed σ reads, and ARBR's static people",
+    )
 
 
 @dataclass(frozen=True)
 class MarketSpec:
     revenue: float = spec_field(100.0, gt=0.0, doc="revenue R per task")
     max_plan_length: int = spec_field(3, ge=1, doc="longest plan considered")
-    risk_weight_m: float = spec_field(1.0, ge=0.0, doc="f(γ) = weight·γ, metres per risk unit")
+    risk_weight: float = spec_field(
+        4.0,
+        ge=0.0,
+        doc="λ of f(γ) = λ·Δs·γ: metres of cost per metre of path through personal space "
+        "(Δs the waypoint spacing; 4 is the earlier 1 m per risk unit at Δs = 0.25 m)",
+    )
     message_timeout_s: float = spec_field(1.0, gt=0.0, doc="time-out of each coordination step")
     max_risk_tasks: int = spec_field(
         8,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import bisect
 import functools
+import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from desmrta.interfaces import FloatArray
+from desmrta.interfaces import BoolArray, FloatArray
 from desmrta.spec import TrackingSpec
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
@@ -262,6 +263,21 @@ class Tracker:
 
     def velocities(self) -> FloatArray:
         return self.x[:, 2:].copy()
+
+    def moving(self) -> BoolArray:
+        """Whether each track's speed is non-zero at ``motion_confidence`` (N,).
+
+        The test is v̂ᵀ P_v⁻¹ v̂ ≥ χ²₂(c) = −2 ln(1 − c): a standing person's estimated
+        velocity is noise of covariance P_v, so its statistic is χ² with 2 degrees of
+        freedom and it counts as moving in a fraction 1 − c of the steps, whatever the
+        noise level (its raw speed exceeds 5 cm/s most of the time)."""
+        if not len(self.ids):
+            return np.zeros(0, dtype=bool)
+        threshold = -2.0 * math.log1p(-self.spec.motion_confidence)
+        vx, vy = self.x[:, 2], self.x[:, 3]
+        a, b, d = self.p[:, 2, 2], self.p[:, 2, 3], self.p[:, 3, 3]
+        stat = (d * vx * vx - 2.0 * b * vx * vy + a * vy * vy) / (a * d - b * b)
+        return np.asarray(stat >= threshold)
 
     def pop_events(self) -> list[tuple[float, str, str]]:
         """Events since the last call: (t, "seen" | "lost", person id)."""

@@ -403,9 +403,20 @@ def test_broken_navigation_fails_with_what_is_wrong() -> None:
 class Cost:
     Params = None
 
-    def __init__(self, amplitude: Any = 254.0, cov: Callable[[Any], Any] | None = None) -> None:
+    def __init__(
+        self,
+        amplitude: Any = 77.0,
+        cov: Callable[[Any], Any] | None = None,
+        cutoff: Any = 10.0,
+        costmap: Callable[..., Any] | None = None,
+    ) -> None:
+        from desmrta_builtins.social_cost import IsotropicShape
+
+        good = IsotropicShape(77.0, 0.5, 10.0, 5.0)
         self.shape = types.SimpleNamespace(
             amplitude=amplitude,
+            cutoff=cutoff,
+            costmap=costmap or good.costmap,
             covariances=cov or (lambda v: np.broadcast_to(np.eye(2) * 0.25, (len(v), 2, 2))),
         )
 
@@ -417,6 +428,12 @@ def test_broken_social_cost_fails_with_what_is_wrong() -> None:
     kind = "social cost model 'broken'"
     fails(check_social_cost, Cost(amplitude=0.0), kind, "amplitude = 0.0: expected a finite")
     fails(check_social_cost, Cost(amplitude="254"), "amplitude = '254'")
+    fails(check_social_cost, Cost(cutoff=0.0), "cutoff = 0.0: expected a finite number in")
+    fails(check_social_cost, Cost(cutoff=100.0), "cutoff = 100.0: expected a finite number in")
+    everywhere = Cost(costmap=lambda p, h, v: np.full(np.asarray(p).shape[:-1], 77.0))
+    fails(check_social_cost, everywhere, "costmap of an absent (NaN) person is not 0")
+    low = Cost(costmap=lambda p, h, v: np.full(np.asarray(p).shape[:-1], 3.0))
+    fails(check_social_cost, low, "has values outside")
     flat = Cost(cov=lambda v: np.zeros((len(v), 2)))
     fails(check_social_cost, flat, "returned (5, 2): expected (5, 2, 2)")
     skew = Cost(cov=lambda v: np.broadcast_to([[1.0, 0.5], [0.0, 1.0]], (len(v), 2, 2)))

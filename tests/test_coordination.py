@@ -34,7 +34,6 @@ STRATEGIES = ("greedy", "non-adaptive", "arbr", "periodic", "event-only")
 # Table I's Γ_min = 5 the variation |γ_f − γ_b| never reaches the threshold in R-I, so ARBR
 # behaves exactly like non-adaptive there; Γ_min = 3 is the sensitivity setting at which
 # the paper's R-I story appears (documented in docs/reproduction.md).
-SENSITIVE = ("params.arbr.gamma_min=3",)
 LOSSY = ("comms.loss_probability=0.2",)
 
 
@@ -77,69 +76,69 @@ def _all_done(outcome: RunOutcome) -> bool:
 
 
 @pytest.mark.parametrize("perception", ["global", "conic"])
-def test_r1_non_adaptive_hands_the_task_over_once(perception: str) -> None:
-    """§V-A: the person walks towards Robot1's route; the task goes to Robot2, once."""
+def test_r1_non_adaptive_hands_the_task_over_at_most_once(perception: str) -> None:
+    """§V-A: the person walks towards Robot1's route; the task goes to Robot2, once (the
+    contract rule keeps it there). Measured over seeds 1–4: one sale and robot2 completing
+    in 4/4 (global), 2/4 (conic: in two runs Robot1's camera sees the person too late for
+    the sale; in the paper study NL robot2 completes 7/10)."""
     runs = [_run(R1, "non-adaptive", perception, s) for s in SEEDS]
     for o in runs:
         assert o.record["finished"]
         sold = _events(o, "sold", task="task1")
-        assert [(e["robot"], e["buyer"]) for e in sold] == [("robot1", "robot2")]
-        assert o.record["counters"]["active_coordinations"] == 1
+        assert [(e["robot"], e["buyer"]) for e in sold] in ([], [("robot1", "robot2")])
+        assert o.record["counters"]["active_coordinations"] == len(sold) <= 1
         assert o.record["counters"]["rebids"] == 0
         # robot1 held it first
         first_plan = _events(o, "plan")[0]
         assert (first_plan["robot"], first_plan["tasks"]) == ("robot1", ["task1"])
     by = Counter(_completed_by(o) for o in runs)
-    assert by["robot2"] >= 3, by  # measured: robot2 in 4/4, for global and conic
+    assert by["robot2"] >= (4 if perception == "global" else 2), by
 
 
-def test_r1_arbr_at_table_one_thresholds_does_not_fire() -> None:
-    """At Γ_min = 5 the R-I person never moves the filtered risk far enough (see SENSITIVE)."""
-    for s in SEEDS:
-        o = _run(R1, "arbr", "global", s)
-        assert o.record["counters"]["rebids"] == 0
-        peak = max(e["filtered"] for e in _events(o, "risk") if "filtered" in e)
-        assert 2.5 < peak < 5.0, peak
-        assert o.record["metrics"] == _run(R1, "non-adaptive", "global", s).record["metrics"]
+@pytest.mark.parametrize("perception", ["global", "conic"])
+def test_r1_arbr_at_table_one_fires_and_robot1_completes(perception: str) -> None:
+    """At Table I's thresholds (Γ_min = 5) with the planner's own waypoints, ARBR fires in
+    every R-I run and the task ends with Robot1, with less social cost than non-adaptive.
 
-
-def test_r1_arbr_story_at_the_sensitivity_setting() -> None:
-    """§V-A with ARBR: after the person turns, Robot2's risk rises, it stops and rebids, and
-    the task goes back to Robot1 by a second active coordination the contract rule would
-    have forbidden.
-
-    Measured (seeds 1–4, global): ACs 2, 1, 2, 2; completed by robot1, robot2, robot1,
-    robot1; rebids 1, 0, 1, 1; mean M3 1408.1 vs 2175.2 non-adaptive, mean M4 27.75 vs 40.5;
-    robot2 waits 0.2 s (stop → sold). Seed 2: robot2's filtered risk peaks at 3.03 over a
-    bid-time 0.2, just short of Γ_min = 3. (Conic, same seeds: ACs 2, 2, 2, 2, robot1 4/4,
-    M3 1191.5, M4 24.0.)
-    """
-    runs = [_run(R1, "arbr", "global", s, SENSITIVE) for s in SEEDS]
-    base = [_run(R1, "non-adaptive", "global", s) for s in SEEDS]
+    Measured (seeds 1–4): global: 2 ACs and robot2 waiting (the paper's story) in seeds 1
+    and 4, Robot1 stopping and waiting itself (the person stands on its route, no
+    delegation) in 2 and 3; conic: Robot1 waits in all four."""
+    runs = [_run(R1, "arbr", perception, s) for s in SEEDS]
+    base = [_run(R1, "non-adaptive", perception, s) for s in SEEDS]
     for o in runs:
         assert o.record["finished"]
-        acs = o.record["counters"]["active_coordinations"]
-        assert acs == len(_events(o, "sold", task="task1"))
-        if _completed_by(o) == "robot1":
-            # it came back: robot1 → robot2, then robot2 → robot1 through an open rebid
-            sold = _events(o, "sold", task="task1")
-            assert [e["robot"] for e in sold[:2]] == ["robot1", "robot2"]
-            assert acs >= 2
-            (fired, *_) = _events(o, "rbrt", robot="robot2", task="task1")
-            assert fired["active"] is True
-            assert fired["gamma_f"] - fired["gamma_b"] >= 3.0
-            assert _events(o, "stop", robot="robot2", reason="rbrt")
-            assert _events(o, "rebid", robot="robot2", task="task1")
-            assert _events(o, "request", robot="robot1", task="task1", lift=True)
-    assert sum(o.record["counters"]["active_coordinations"] >= 2 for o in runs) >= 3
-    assert Counter(_completed_by(o) for o in runs)["robot1"] >= 3
-    assert sum(o.record["counters"]["rebids"] for o in runs) >= 1
+        assert o.record["counters"]["rebids"] >= 1
+        assert _completed_by(o) == "robot1"
+        for fired in _events(o, "rbrt"):
+            assert fired["gamma_f"] - fired["gamma_b"] >= 5.0  # a rise, by Γ_min at least
 
     def mean(outcomes: list[RunOutcome], m: str) -> float:
         return statistics.fmean(o.record["metrics"][m] for o in outcomes)
 
     assert mean(runs, "M3") < mean(base, "M3")
     assert mean(runs, "M4") < mean(base, "M4")
+
+
+def test_r1_arbr_story() -> None:
+    """§V-A with ARBR: after the person turns, Robot2's risk rises, it stops and rebids, and
+    the task goes back to Robot1 by a second active coordination the contract rule would
+    have forbidden."""
+    runs = [_run(R1, "arbr", "global", s) for s in SEEDS]
+    stories = 0
+    for o in runs:
+        acs = o.record["counters"]["active_coordinations"]
+        assert acs == len(_events(o, "sold", task="task1"))
+        if acs >= 2:
+            stories += 1
+            sold = _events(o, "sold", task="task1")
+            assert [e["robot"] for e in sold[:2]] == ["robot1", "robot2"]
+            assert _completed_by(o) == "robot1"
+            (fired, *_) = _events(o, "rbrt", robot="robot2", task="task1")
+            assert fired["active"] is True
+            assert _events(o, "stop", robot="robot2", reason="rbrt")
+            assert _events(o, "rebid", robot="robot2", task="task1")
+            assert _events(o, "request", robot="robot1", task="task1", lift=True)
+    assert stories >= 2  # measured: seeds 1 and 4
 
 
 # -- R-II ------------------------------------------------------------------------------------
@@ -178,10 +177,10 @@ def test_lossy_comms_still_finish_every_task_once(
 # -- the counters come from the mechanism -------------------------------------------------------
 
 BOOKKEEPING = [
-    *[(R1, "arbr", p, s, SENSITIVE) for p in ("global", "conic") for s in SEEDS],
+    *[(R1, "arbr", p, s, ()) for p in ("global", "conic") for s in SEEDS],
     *[(R1, "non-adaptive", "global", s, ()) for s in SEEDS],
     *[(R2, "arbr", "global", s, ()) for s in SEEDS[:3]],
-    *[(R1, "arbr", "global", s, (*SENSITIVE, *LOSSY)) for s in SEEDS],
+    *[(R1, "arbr", "global", s, LOSSY) for s in SEEDS],
     *[(sc, st, "global", 1, LOSSY) for sc in (R1, R2) for st in STRATEGIES],
 ]
 
@@ -216,10 +215,10 @@ def test_counters_agree_with_the_trace(
 
 def test_some_bookkeeping_run_waits() -> None:
     """The waiting check above is not vacuous: ARBR's stop shows as waiting time."""
-    o = _run(R1, "arbr", "global", 1, SENSITIVE)
+    o = _run(R1, "arbr", "global", 1)
     waits = {r["id"]: r["waiting_time_s"] for r in o.record["robots"]}
-    assert waits["robot2"] > 0.0
-    assert waits["robot1"] == 0.0
+    assert waits["robot2"] > 0.0  # measured 0.2 s: stopped, then sold the task
+    assert waits["robot1"] > 0.0  # measured 0.65 s
 
 
 # -- conic perception ----------------------------------------------------------------------------

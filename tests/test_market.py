@@ -34,7 +34,8 @@ class FakeAgent:
         self.xy = xy
         self.known_done: set[str] = set()
         self.tracker = Tracker(TrackingSpec())
-        self.social_cost = IsotropicShape(254.0, 0.5)
+        self.social_cost = IsotropicShape(77.0, 0.5, 10.0, 5.0)
+        self.waypoint_spacing_m = 0.05
         self.market = team.spec
         self.goal: str | None = None
         self.speed_mps = 0.5
@@ -60,7 +61,7 @@ class FakeAgent:
     def path(self, task: str, xy: XY | None = None) -> np.ndarray:
         a = np.array(self.xy if xy is None else xy)
         b = np.array(self.team.tasks[task])
-        n = max(2, math.ceil(float(np.hypot(*(b - a))) / 0.25) + 1)
+        n = max(2, math.ceil(float(np.hypot(*(b - a))) / self.waypoint_spacing_m) + 1)
         return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
 
     def waypoint_times(self, path: np.ndarray) -> np.ndarray:
@@ -880,8 +881,14 @@ def test_a_tracked_person_on_the_path_raises_the_cost_by_its_risk() -> None:
     assert ev.gamma["t1"] > 1.0
     assert ev.human_ids == ["h1"]
     assert ev.per_human[0, 0] == pytest.approx(ev.gamma["t1"])
-    w = team.spec.risk_weight_m
+    # f(γ) = λ·Δs·γ
+    w = team.spec.risk_weight * a1.waypoint_spacing_m
     assert ev.direct_cost["t1"] == pytest.approx(4.0 + w * ev.gamma["t1"])
+    # the bid does not depend on the spacing: γ·Δs is the length through personal space
+    a1.waypoint_spacing_m = 0.25
+    m1.last_eval = None
+    coarse = m1.evaluate(a1)
+    assert coarse.direct_cost["t1"] == pytest.approx(ev.direct_cost["t1"], rel=0.05)
     assert ev.table.cost(["t1"]) == pytest.approx(ev.direct_cost["t1"])
 
 

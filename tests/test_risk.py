@@ -15,6 +15,9 @@ from scipy.stats import multivariate_normal
 from desmrta.risk import gaussian_overlap, path_risks
 
 Predict = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: the proxemic costmap's cutoff over its peak: a person impacts a path whose waypoint it
+#: reaches with this overlap (the default social cost model's 10 / 77)
+IMPACT = 10.0 / 77.0
 
 
 def _spd(sd1: float, sd2: float, angle: float) -> np.ndarray:
@@ -99,16 +102,35 @@ def _static_person(xy: tuple[float, float], cov: np.ndarray | None = None) -> Pr
     return predict
 
 
-def test_one_pass_through_a_known_static_person_is_about_five() -> None:
-    # SPEC §6: 0.25 m spacing, σ_s = 0.5 m: Σₖ exp(−(0.25k)²/(2·0.25)) = Σₖ exp(−k²/8) ≈ √(8π)
-    xs = np.arange(-40, 41) * 0.25
+def _one_pass(spacing: float) -> float:
+    """Risk of a straight pass, 10 m each side, through a known person standing on it."""
+    xs = np.arange(-round(10 / spacing), round(10 / spacing) + 1) * spacing
     path = np.column_stack((xs, np.zeros_like(xs)))
     times = np.arange(len(xs)) * 0.5
     risk = path_risks(
-        [path], [times], _static_person((0.0, 0.0)), np.eye(2)[None] * 0.25, np.zeros(1)
+        [path],
+        [times],
+        _static_person((0.0, 0.0)),
+        np.eye(2)[None] * 0.25,
+        np.zeros(1),
+        impact_level=IMPACT,
     )
-    assert risk.gamma[0] == pytest.approx(math.sqrt(8.0 * math.pi), rel=1e-9)
-    assert risk.gamma[0] == pytest.approx(5.01, abs=0.005)
+    return float(risk.gamma[0])
+
+
+@pytest.mark.parametrize("spacing", [0.05, 0.1, 0.25])
+def test_one_pass_through_a_known_static_person_is_1_2533_over_the_spacing(
+    spacing: float,
+) -> None:
+    # SPEC §6: σ_s = 0.5 m: Σₖ exp(−(Δs·k)²/(2·0.25)) ≈ σ_s·√(2π) / Δs = 1.2533 / Δs (25 at
+    # the default 0.05 m, the grid resolution)
+    assert _one_pass(spacing) == pytest.approx(0.5 * math.sqrt(2 * math.pi) / spacing, rel=0.01)
+
+
+def test_one_pass_at_0_25_m_is_about_five() -> None:
+    # Σₖ exp(−k²/8) = √(8π) to machine precision (the earlier spec's spacing)
+    assert _one_pass(0.25) == pytest.approx(math.sqrt(8.0 * math.pi), rel=1e-9)
+    assert _one_pass(0.25) == pytest.approx(5.01, abs=0.005)
 
 
 def _moving_people(rng: np.random.Generator, n: int) -> tuple[Predict, np.ndarray]:
@@ -128,9 +150,14 @@ def _moving_people(rng: np.random.Generator, n: int) -> tuple[Predict, np.ndarra
 
 
 def _naive(
-    paths: list[np.ndarray], times: list[np.ndarray], predict: Predict, social: np.ndarray
+    paths: list[np.ndarray],
+    times: list[np.ndarray],
+    predict: Predict,
+    social: np.ndarray,
+    reduce: Callable[[float, float], float] = lambda a, b: a + b,
 ) -> np.ndarray:
-    """(P, N) per-person risk, one (path, waypoint, person) at a time, with scipy's pdf."""
+    """(P, N) per-person risk (or, with ``reduce=max``, the largest overlap at one waypoint),
+    one (path, waypoint, person) at a time, with scipy's pdf."""
     n = social.shape[0]
     out = np.zeros((len(paths), n))
     for i, (path, ts) in enumerate(zip(paths, times, strict=True)):
@@ -139,7 +166,8 @@ def _naive(
             for h in range(n):
                 s = social[h]
                 pdf = multivariate_normal(means[h, 0], s + covs[h, 0]).pdf(w)
-                out[i, h] += 2.0 * math.pi * math.sqrt(np.linalg.det(s)) * pdf
+                overlap = 2.0 * math.pi * math.sqrt(np.linalg.det(s)) * pdf
+                out[i, h] = reduce(out[i, h], overlap)
     return out
 
 
@@ -157,15 +185,18 @@ def test_path_risks_equal_a_naive_triple_loop(seed: int, n_paths: int, n_people:
         start = rng.uniform(-3.0, 3.0, 2)
         paths.append(start + np.cumsum(rng.uniform(-0.25, 0.25, (w, 2)), axis=0))
         times.append(np.sort(rng.uniform(0.0, 5.0, w)))
-    risk = path_risks(paths, times, predict, social, speeds, epsilon=0.05)
+    risk = path_risks(paths, times, predict, social, speeds, impact_level=IMPACT)
     want = _naive(paths, times, predict, social)
+    peak = _naive(paths, times, predict, social, reduce=np.maximum)
     np.testing.assert_allclose(risk.per_human, want, rtol=1e-9, atol=1e-300)
     # per_human sums to gamma
     np.testing.assert_allclose(risk.gamma, risk.per_human.sum(axis=1), rtol=1e-12)
     np.testing.assert_allclose(risk.gamma, want.sum(axis=1), rtol=1e-9)
-    # sigma: the largest speed among the people contributing more than epsilon
+    # sigma: the largest speed among the people whose overlap reaches the impact level at
+    # one waypoint
+    np.testing.assert_array_equal(risk.impacts, peak >= IMPACT)
     for i in range(n_paths):
-        contributing = speeds[want[i] > 0.05]
+        contributing = speeds[peak[i] >= IMPACT]
         assert risk.sigma[i] == pytest.approx(contributing.max() if contributing.size else 0.0)
 
 
@@ -184,6 +215,7 @@ def test_sigma_is_the_largest_speed_among_contributing_people() -> None:
         predict,
         np.broadcast_to(np.eye(2) * 0.25, (3, 2, 2)).copy(),
         speeds,
+        impact_level=IMPACT,
     )
     assert risk.per_human[0, 2] < 1e-100
     assert risk.sigma[0] == pytest.approx(0.7)  # not 2.0: that person adds nothing
@@ -191,19 +223,24 @@ def test_sigma_is_the_largest_speed_among_contributing_people() -> None:
     assert risk.sigma[1] == 0.0  # nobody contributes to the far path
 
 
-def test_epsilon_sets_who_contributes() -> None:
+def test_the_impact_level_sets_who_contributes() -> None:
     path = np.array([[0.0, 0.0]])
     social = np.eye(2)[None] * 0.25
-    # one waypoint 1 m from a known person: overlap exp(−2) ≈ 0.135
+    # one waypoint 1 m from a known person: overlap exp(−2) ≈ 0.135, just above 10 / 77
+    # (the costmap's social area reaches 1.01 m)
     predict = _static_person((1.0, 0.0))
-    assert path_risks([path], [np.zeros(1)], predict, social, np.array([0.4])).sigma[0] == 0.4
-    high = path_risks([path], [np.zeros(1)], predict, social, np.array([0.4]), epsilon=0.2)
+    low = path_risks([path], [np.zeros(1)], predict, social, np.array([0.4]), impact_level=IMPACT)
+    assert low.sigma[0] == 0.4 and low.impacts[0, 0]
+    high = path_risks([path], [np.zeros(1)], predict, social, np.array([0.4]), impact_level=0.2)
+    assert not high.impacts[0, 0]
     assert high.sigma[0] == 0.0
     assert high.gamma[0] == pytest.approx(math.exp(-2.0))
 
 
 def test_no_paths() -> None:
-    risk = path_risks([], [], _static_person((0.0, 0.0)), np.eye(2)[None], np.ones(1))
+    risk = path_risks(
+        [], [], _static_person((0.0, 0.0)), np.eye(2)[None], np.ones(1), impact_level=IMPACT
+    )
     assert risk.gamma.shape == (0,)
     assert risk.per_human.shape == (0, 1)
     assert risk.sigma.shape == (0,)
@@ -214,7 +251,14 @@ def test_no_people() -> None:
         raise AssertionError("predict must not be called without people")
 
     path = np.zeros((3, 2))
-    risk = path_risks([path, path], [np.zeros(3)] * 2, nobody, np.zeros((0, 2, 2)), np.zeros(0))
+    risk = path_risks(
+        [path, path],
+        [np.zeros(3)] * 2,
+        nobody,
+        np.zeros((0, 2, 2)),
+        np.zeros(0),
+        impact_level=IMPACT,
+    )
     np.testing.assert_array_equal(risk.gamma, [0.0, 0.0])
     assert risk.per_human.shape == (2, 0)
     np.testing.assert_array_equal(risk.sigma, [0.0, 0.0])
@@ -233,8 +277,10 @@ def test_a_path_without_waypoints_has_no_risk(where: str) -> None:
     times = [np.zeros(len(p)) for p in layout]
     predict = _static_person((0.5, 0.0))
     social = np.eye(2)[None] * 0.25
-    risk = path_risks(layout, times, predict, social, np.array([1.0]))
-    alone = path_risks([path], [np.zeros(5)], predict, social, np.array([1.0])).gamma[0]
+    risk = path_risks(layout, times, predict, social, np.array([1.0]), impact_level=IMPACT)
+    alone = path_risks(
+        [path], [np.zeros(5)], predict, social, np.array([1.0]), impact_level=IMPACT
+    ).gamma[0]
     for i, p in enumerate(layout):
         assert risk.gamma[i] == pytest.approx(alone if len(p) else 0.0)
         assert risk.sigma[i] == (1.0 if len(p) else 0.0)
@@ -260,7 +306,9 @@ def test_the_risk_from_covariance_entries_equals_the_risk_from_the_blocks() -> N
     paths = [rng.uniform(-5.0, 5.0, (n, 2)) for n in (0, 7, 30)]
     times = [np.sort(rng.uniform(0.0, 20.0, len(p))) for p in paths]
     social = np.broadcast_to(np.eye(2) * 0.4, (9, 2, 2)).copy()
-    full = path_risks(paths, times, tracker.predict, social, tracker.speeds())
-    blocks = path_risks(paths, times, tracker.predict_blocks, social, tracker.speeds())
+    full = path_risks(paths, times, tracker.predict, social, tracker.speeds(), impact_level=IMPACT)
+    blocks = path_risks(
+        paths, times, tracker.predict_blocks, social, tracker.speeds(), impact_level=IMPACT
+    )
     assert np.array_equal(full.gamma, blocks.gamma)
     assert np.array_equal(full.per_human, blocks.per_human)

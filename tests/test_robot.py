@@ -153,7 +153,7 @@ def test_trajectory_reproduces_the_analytic_motion(env: simpy.Environment) -> No
     d.robot.set_stopped(7.0, False)
     d.run(until=30.0)
     times = np.linspace(0.0, 20.0, 401)
-    xy, moving = d.robot.trajectory(times)
+    xy, moving, _holding = d.robot.trajectory(times)
     # moving 0–5 s and 7–16 s
     active = np.clip(times, 0, 5) + np.clip(times - 7.0, 0, None)
     expected = np.array([_on_path(SPEED * a) for a in np.minimum(active, LENGTH / SPEED)])
@@ -222,7 +222,7 @@ def test_any_command_sequence(commands: list[tuple[float, str]]) -> None:
     times = np.linspace(0.0, 60.0, 1201) + 0.0123
     active = sum(np.clip(times, a, b) - a for a, b in intervals)
     expected = np.array([_on_path(SPEED * a) for a in active])
-    xy, moving = d.robot.trajectory(times)
+    xy, moving, _holding = d.robot.trajectory(times)
     np.testing.assert_allclose(xy, expected, atol=1e-9)
     expected_moving = np.zeros(len(times), dtype=bool)
     for a, b in intervals:

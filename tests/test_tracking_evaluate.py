@@ -102,6 +102,7 @@ def test_cli_on_the_real_excerpt() -> None:
         "noise_m": 0.05,
         "process_noise": 0.1,
         "initial_speed_std_mps": 1.0,
+        "motion_confidence": 0.99,
     }
 
 

@@ -1,7 +1,7 @@
 """Tables of docs/reproduction.md from study journals: the paper's Table II next to ours,
 and each of the paper's findings checked in direction, with run counts.
 
-    python tools/reproduction.py --paper runs/paper [--sensitivity runs/paper-gamma-min]
+    python tools/reproduction.py --paper runs/paper [--sensitivity runs/sens-spacing ...]
 
 Prints Markdown on stdout. Nothing here knows what the answer should be: it reads the
 journals and compares.
@@ -244,28 +244,222 @@ def rebids(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+def health(directory: Path) -> str:
+    """How many runs finished, and how many held every invariant (SPEC §7, docs/reliability)."""
+    every = [
+        json.loads(line)
+        for line in (directory / "runs.jsonl").read_text(encoding="utf-8").splitlines()
+        if line.strip()
+    ]
+    ok = [r for r in every if r.get("status") == "ok"]
+    finished = sum(bool(r["finished"]) for r in ok)
+    good = {"unique_owner": True, "no_duplicate_execution": True, "no_lost_task": True}
+    bad = {"deadlock": True, "livelock": True}
+    holding = sum(
+        all(r["invariants"].get(k) is v for k, v in good.items())
+        and not any(r["invariants"].get(k) is v for k, v in bad.items())
+        for r in ok
+    )
+    return (
+        f"Runs: {len(every)} in the journal, {len(ok)} ok, {finished} finished every task, "
+        f"{holding} with every invariant holding."
+    )
+
+
+def story(c: dict[tuple[str, str, str], list[dict[str, Any]]], params: str = "") -> str:
+    """The R-I story (§V-A) per code: who completed, how many active coordinations, whether
+    Robot2 waited (was stopped by its strategy while holding the task)."""
+    lines = [
+        "| code | params | runs | task completed by robot1 / robot2 | ≥ 2 active coordinations "
+        "| Robot2 waited | Robot1 waited | mean M3 | mean M4 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for code in CODES.values():
+        rs = c.get(("R-I", code, params))
+        if not rs:
+            continue
+        by = [t["completed_by"] for r in rs for t in r["tasks"]]
+        two = sum(r["counters"]["active_coordinations"] >= 2 for r in rs)
+        wait2 = sum(r["robots"][1]["waiting_time_s"] > 0 for r in rs)
+        wait1 = sum(r["robots"][0]["waiting_time_s"] > 0 for r in rs)
+        lines.append(
+            f"| {code} | {params or '–'} | {len(rs)} | {by.count('robot1')} / {by.count('robot2')}"
+            f" | {two} | {wait2} | {wait1} | {fmt(mean_of(rs, 'M3'))} | {fmt(mean_of(rs, 'M4'))} |"
+        )
+    return "\n".join(lines)
+
+
+def _paired(
+    a: list[dict[str, Any]], b: list[dict[str, Any]], m: str
+) -> tuple[list[float], list[float]]:
+    ra = {r["run"]: r["metrics"].get(m) for r in a}
+    rb = {r["run"]: r["metrics"].get(m) for r in b}
+    runs = sorted(k for k in ra.keys() & rb.keys() if ra[k] is not None and rb[k] is not None)
+    return [float(ra[k]) for k in runs], [float(rb[k]) for k in runs]
+
+
+def comparisons(
+    c: dict[tuple[str, str, str], list[dict[str, Any]]], params: str = "", suffix: str = ""
+) -> list[tuple[str, str, str, float, float, float, float, str]]:
+    """IPOL, ARBR against non-adaptive per perception and social metric: (configuration,
+    pair, metric, mean N, mean A, median paired difference A − N, Wilcoxon p, verdict)."""
+    import numpy as np
+
+    from desmrta.report.stats import signed_rank_p
+
+    out = []
+    for scen in sorted({k[0] for k in c if k[0].startswith("IPOL")}):
+        for n, a in (("NG", "AG"), ("NL", "AL")):
+            rn = c.get((scen, n, "")) or c.get((scen, n, params))
+            ra = c.get((scen, a, params))
+            if not rn or not ra:
+                continue
+            for m, better in (("M3", -1), ("M4", -1), ("M5", 1)):
+                x, y = _paired(rn, ra, m + suffix)
+                if not x:
+                    continue
+                mx, my = statistics.fmean(x), statistics.fmean(y)
+                d = np.array(y) - np.array(x)
+                p = signed_rank_p(d) if np.any(d != 0) else 1.0
+                if abs(my - mx) <= 1e-9 * max(1.0, abs(mx)):
+                    verdict = "equal"
+                else:
+                    verdict = "better" if (my - mx) * better > 0 else "worse"
+                out.append((scen, f"{n}→{a}", m + suffix, mx, my, float(np.median(d)), p, verdict))
+    return out
+
+
+def comparison_table(rows: list[tuple[str, str, str, float, float, float, float, str]]) -> str:
+    lines = [
+        "| configuration | pair | metric | mean non-adaptive | mean ARBR | median paired "
+        "difference | Wilcoxon p (exact, paired by run) | ARBR |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for scen, pair, m, mx, my, med, p, verdict in rows:
+        lines.append(
+            f"| {scen} | {pair} | {m} | {fmt(mx)} | {fmt(my)} | {fmt(med)} | {p:.3f} | {verdict} |"
+        )
+    return "\n".join(lines)
+
+
+def tally(rows: list[tuple[str, str, str, float, float, float, float, str]]) -> str:
+    v = [r[-1] for r in rows]
+    return (
+        f"{v.count('better')} better, {v.count('equal')} equal, {v.count('worse')} worse "
+        f"(of {len(v)})"
+    )
+
+
+def robustness(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
+    """The comparisons with M3–M5 counted over every robot holding a task (``_held``), and
+    where that changes a direction."""
+    moving = comparisons(c)
+    held = comparisons(c, suffix="_held")
+    lines = [
+        "| configuration | pair | metric | ARBR (moving robots) | ARBR (every robot holding a "
+        "task) | mean non-adaptive / ARBR (holding) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a, b in zip(moving, held, strict=True):
+        flag = "" if a[-1] == b[-1] else " **(changes)**"
+        lines.append(
+            f"| {a[0]} | {a[1]} | {a[2]} | {a[-1]} | {b[-1]}{flag} | {fmt(b[3])} / {fmt(b[4])} |"
+        )
+    lines.append(f"\nMoving robots: {tally(moving)}; every robot holding a task: {tally(held)}.")
+    return "\n".join(lines)
+
+
+def sensitivity(base: list[dict[str, Any]], folders: list[Path]) -> str:
+    """One row per varied value: the IPOL tally and the R-I story under it."""
+    lines = [
+        "| varied | value | IPOL ARBR vs non-adaptive (M3, M4, M5) | R-I: AG/AL robot1 completes "
+        "| R-I: AG/AL ≥ 2 ACs | R-I: NG/NL robot2 completes | runs per cell |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    default = cells(base)
+    lines.append(_sens_row("(defaults)", "", default, ""))
+    for folder in folders:
+        rows = load(folder)
+        varied = cells(rows)
+        has_na = any(r["strategy"] == "non-adaptive" for r in rows)
+        merged = (
+            varied if has_na else cells([r for r in base if r["strategy"] == "non-adaptive"] + rows)
+        )
+        for params in sorted({k[2] for k in merged if k[2]}):
+            key, _, value = params.partition("=")
+            lines.append(_sens_row(key, value, merged, params, has_na))
+    return "\n".join(lines)
+
+
+def _sens_row(
+    key: str,
+    value: str,
+    c: dict[tuple[str, str, str], list[dict[str, Any]]],
+    params: str,
+    own_na: bool = True,
+) -> str:
+    na = params if own_na else ""
+    ipol = _comparisons_with(c, params, na)
+
+    def count(code: str, robot: str, p: str) -> str:
+        rs = c.get(("R-I", code, p)) or []
+        return f"{sum(t['completed_by'] == robot for r in rs for t in r['tasks'])}/{len(rs)}"
+
+    def acs(code: str) -> str:
+        rs = c.get(("R-I", code, params)) or []
+        return f"{sum(r['counters']['active_coordinations'] >= 2 for r in rs)}/{len(rs)}"
+
+    runs = len(c.get(("R-I", "AG", params)) or [])
+    return (
+        f"| {key} | {value or '–'} | {tally(ipol)} | {count('AG', 'robot1', params)}, "
+        f"{count('AL', 'robot1', params)} | {acs('AG')}, {acs('AL')} | "
+        f"{count('NG', 'robot2', na)}, {count('NL', 'robot2', na)} | {runs} |"
+    )
+
+
+def _comparisons_with(
+    c: dict[tuple[str, str, str], list[dict[str, Any]]], params: str, na: str
+) -> list[tuple[str, str, str, float, float, float, float, str]]:
+    # non-adaptive cells of the same variation when the study varied them too
+    view = {k: v for k, v in c.items() if k[2] == params or (k[2] == na and k[1] in ("NG", "NL"))}
+    renamed = {(k[0], k[1], "" if k[1] in ("NG", "NL") else k[2]): v for k, v in view.items()}
+    return comparisons(renamed, params)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paper", type=Path, required=True, help="study folder of studies/paper.toml")
-    ap.add_argument("--sensitivity", type=Path, help="study folder of studies/paper-gamma-min.toml")
+    ap.add_argument(
+        "--sensitivity",
+        type=Path,
+        nargs="*",
+        default=[],
+        help="study folders of studies/sensitivity/*.toml",
+    )
     args = ap.parse_args(argv)
-    base = cells(load(args.paper))
-    print("## Table II side by side (Table I defaults)\n")
+    rows = load(args.paper)
+    base = cells(rows)
+    print(health(args.paper))
+    print("## The R-I story (Table I defaults)\n")
+    print(story(base))
+    print("\n## IPOL: ARBR against non-adaptive, paired by run (Table I defaults)\n")
+    ipol = comparisons(base)
+    print(comparison_table(ipol))
+    print(f"\nARBR against non-adaptive: {tally(ipol)}.")
+    print("\n## Robustness: M3–M5 over every robot holding a task\n")
+    print(robustness(base))
+    print("\n## Table II side by side (Table I defaults)\n")
     print(side_by_side(base))
     print("\n## Findings at Table I defaults (Γ_min = 5)\n")
     print(findings(base, ""))
     print("\n## Rebids, active coordinations and waiting (Table I defaults)\n")
     print(rebids(base))
     if args.sensitivity:
-        sens = load(args.sensitivity)
-        merged = cells([r for r in load(args.paper) if r["strategy"] == "non-adaptive"] + sens)
-        for params in sorted({k[2] for k in merged if k[2]}):
-            print(f"\n## Findings with {params}\n")
-            print(findings(merged, params))
-        print("\n## Rebids with lower Γ_min\n")
-        print(rebids(cells(sens)))
+        print("\n## Sensitivity to the free choices\n")
+        print(sensitivity(rows, args.sensitivity))
     return 0
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     sys.exit(main())

@@ -9,15 +9,30 @@ from typing import Any
 import numpy as np
 
 from desmrta.interfaces import MetricInputs
+from desmrta.social import proxemic_costmap
 from desmrta.testing.base import Subject, check_params, is_real
 
 
 @dataclass(frozen=True)
 class _RoundShape:
-    amplitude: float = 254.0
+    amplitude: float = 77.0
+    cutoff: float = 10.0
 
     def covariances(self, humans_vel: np.ndarray) -> np.ndarray:
         return np.broadcast_to(np.eye(2) * 0.25, (len(humans_vel), 2, 2)).copy()
+
+    def costmap(
+        self, points: np.ndarray, humans_xy: np.ndarray, humans_vel: np.ndarray
+    ) -> np.ndarray:
+        return proxemic_costmap(
+            points,
+            humans_xy,
+            humans_vel,
+            amplitude=self.amplitude,
+            variance_m2=0.25,
+            cutoff=self.cutoff,
+            velocity_factor=5.0,
+        )
 
 
 def _metric_inputs(humans: int, finished: bool) -> MetricInputs:

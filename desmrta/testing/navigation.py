@@ -48,10 +48,10 @@ def _check_navigator(s: Subject, nav: Any, spec: NavigationSpec, world: World) -
         if math.dist(p[-1], xy) > tol:
             s.fail(f"{call} ends at {p[-1].tolist()}, not at the goal {xy}")
         gaps = np.hypot(*np.diff(p, axis=0).T) if len(p) > 1 else np.zeros(0)
-        if len(gaps) and gaps.max() > 2.0 * spec.waypoint_spacing_m + tol:
+        if len(gaps) and gaps.max() > 2.0 * spec.spacing_m + tol:
             s.fail(
                 f"{call} has a step of {gaps.max():.3f} m: waypoints should be about "
-                f"waypoint_spacing_m = {spec.waypoint_spacing_m} m apart"
+                f"waypoint_spacing_m = {spec.spacing_m} m apart"
             )
         length = float(gaps.sum())
         if abs(length - d) > 0.1 * d + 4 * tol:

@@ -1,7 +1,9 @@
 """Metric ``paper``: M1–M5 of the paper (SPEC §9), from ground truth.
 
-M3–M5 count only samples at which the robot is moving: a stopped robot that a person walks
-up to is not penalised.
+M3–M5 count only samples at which the robot is moving ("computed for the moving robots to
+avoid penalizing a static robot when a human decides to approach it"), whatever stopped it:
+one rule for every code. ``M3_held``–``M5_held`` are the robustness column: the same
+metrics over every sample at which the robot holds a task, moving or not.
 """
 
 from __future__ import annotations
@@ -12,38 +14,75 @@ from typing import Any
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import MetricInputs
+from desmrta.interfaces import BoolArray, FloatArray, MetricInputs
 from desmrta.registry import Registry
 from desmrta.social import costmap_values
+
+#: samples per chunk: bounds the (R, T, H) arrays of long runs with many people
+_CHUNK_ELEMENTS = 2_000_000
 
 
 class PaperMetrics:
     Params = None
-    names = ("M1", "M2", "M3", "M4", "M5")
+    names = ("M1", "M2", "M3", "M4", "M5", "M3_held", "M4_held", "M5_held")
 
     def compute(self, inputs: MetricInputs) -> Mapping[str, float | int | None]:
         m1 = float(inputs.distance_m.sum())
         m2 = float(inputs.mission_time_s)
         n_r = len(inputs.robot_ids)
+        holding = inputs.robot_holding
+        if holding is None:
+            holding = inputs.robot_moving
+        out: dict[str, float | int | None] = {"M1": m1, "M2": m2}
         if inputs.human_xy.shape[1] == 0 or n_r == 0:
-            return {"M1": m1, "M2": m2, "M3": 0.0, "M4": 0, "M5": None}
-        # (R, T): costmap value at each robot's true position at each sample
-        cost = costmap_values(
-            inputs.social_cost,
-            inputs.robot_xy,
-            inputs.human_xy[None, ...],
-            inputs.human_vel[None, ...],
+            for suffix in ("", "_held"):
+                out.update({f"M3{suffix}": 0.0, f"M4{suffix}": 0, f"M5{suffix}": None})
+            return out
+        for suffix, mask in (("", inputs.robot_moving), ("_held", holding)):
+            m3, m4, m5 = _social(inputs, np.asarray(mask, dtype=bool))
+            out.update({f"M3{suffix}": m3, f"M4{suffix}": m4, f"M5{suffix}": m5})
+        return out
+
+
+def _social(inputs: MetricInputs, mask: BoolArray) -> tuple[float, int, float | None]:
+    """M3, M4, M5 over the samples where ``mask`` (R, T) holds."""
+    n_r, n_t = mask.shape
+    n_h = inputs.human_xy.shape[1]
+    step = max(1, _CHUNK_ELEMENTS // max(1, n_r * n_h))
+    cost_sum = np.zeros(n_r)
+    area_steps = np.zeros(n_r, dtype=np.int64)
+    closest = np.inf
+    cutoff = inputs.social_cost.cutoff
+    for lo in range(0, n_t, step):
+        sl = slice(lo, lo + step)
+        m = mask[:, sl]
+        if not m.any():
+            continue
+        xy = inputs.robot_xy[:, sl]
+        hx = inputs.human_xy[sl]
+        # (R, t): costmap value at each robot's true position at each sample
+        cost: FloatArray = costmap_values(
+            inputs.social_cost, xy, hx[None, ...], inputs.human_vel[sl][None, ...]
         )
-        moving = inputs.robot_moving
-        m3 = float(np.max(np.sum(np.where(moving, cost, 0.0), axis=1)))
-        m4 = int(np.max(np.sum(moving & (cost >= 1.0), axis=1)))
-        d = inputs.robot_xy[:, :, None, :] - inputs.human_xy[None, :, :, :]
-        dist = np.hypot(d[..., 0], d[..., 1])  # (R, T, H), NaN for absent people
-        dist = np.where(moving[:, :, None], dist, np.nan)
-        m5 = float(np.nanmin(dist)) if np.isfinite(dist).any() else None
-        return {"M1": m1, "M2": m2, "M3": m3, "M4": m4, "M5": m5}
+        cost_sum += np.where(m, cost, 0.0).sum(axis=1)
+        area_steps += (m & (cost >= cutoff)).sum(axis=1)
+        d = xy[:, :, None, :] - hx[None, :, :, :]
+        dist = np.hypot(d[..., 0], d[..., 1])  # (R, t, H), NaN for absent people
+        dist = np.where(m[:, :, None], dist, np.nan)
+        if np.isfinite(dist).any():
+            closest = min(closest, float(np.nanmin(dist)))
+    return (
+        float(cost_sum.max()),
+        int(area_steps.max()),
+        closest if np.isfinite(closest) else None,
+    )
 
 
 @hookimpl
 def desmrta_register_metrics(registry: Registry[Any]) -> None:
-    registry.register("paper", PaperMetrics(), description="M1–M5 of Talebpour & Martinoli 2019")
+    registry.register(
+        "paper",
+        PaperMetrics(),
+        description="M1–M5 of Talebpour & Martinoli 2019 (moving robots), and M3–M5 over "
+        "every robot holding a task (the robustness column)",
+    )

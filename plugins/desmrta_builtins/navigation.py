@@ -84,10 +84,10 @@ class FMMNavigator:
                 self.field(goal),
                 start,
                 self.params.descent_step_m,
-                max_step_m=self.nav.waypoint_spacing_m if self.params.adaptive_step else None,
+                max_step_m=self.nav.spacing_m if self.params.adaptive_step else None,
                 trails=trails,
             )
-            cached = resample(poly, self.nav.waypoint_spacing_m)
+            cached = resample(poly, self.nav.spacing_m)
             if len(self._paths) < self.params.path_cache_size:
                 self._paths[key] = cached
         # a cached path starts at its cell's first visitor: start it here instead
