@@ -69,7 +69,8 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
     perception = registries.perception.get(spec.perception)
     social = registries.social_cost.get(spec.social_cost)
     strategy = registries.strategies.entry(spec.strategy)
-    metrics = tuple((e.name, e.obj) for e in registries.metrics.entries())
+    # get(), not the entries: a metric name two plugins registered is an error, not a pick
+    metrics = tuple((n, registries.metrics.get(n)) for n in registries.metrics.names())
     versions = {p.plugin: f"{p.distribution} {p.version}".strip() for p in registries.plugins}
     return RunContext(
         scenario=scenario,

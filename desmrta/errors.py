@@ -85,6 +85,28 @@ class UnknownNameError(UserError):
         super().__init__(message, file=file, field=field)
 
 
+class NameClashError(UserError):
+    """Two plugins registered the same name, and a scenario or option asked for it."""
+
+    def __init__(
+        self,
+        kind: str,
+        name: str,
+        providers: Iterable[str],
+        *,
+        file: str | Path | None = None,
+        field: str | None = None,
+    ):
+        self.name = name
+        message = (
+            f"{kind} {name!r} is registered by more than one plugin: "
+            + " and ".join(providers)
+            + "; uninstall one of them (a plugin meant as a fallback marks its hook "
+            "@hookimpl(trylast=True), and then loses the name without a clash)"
+        )
+        super().__init__(message, file=file, field=field)
+
+
 class PluginError(DesmrtaError):
     """A plugin broke its contract (duplicate name, bad registration, raised during a run)."""
 

@@ -149,9 +149,11 @@ def load_world(path: Path, registries: Registries, *, file: Path | None, field: 
     cached = _WORLDS.get(key) if key is not None else None
     if cached is not None:
         return cached
-    for entry in registries.world_loaders.entries():
-        if entry.obj.can_load(path):
-            world = entry.obj.load(path)
+    for name in registries.world_loaders.names():
+        # get(), not the entry: a loader name two plugins registered is an error, not a pick
+        loader = registries.world_loaders.get(name, file=file, field=field)
+        if loader.can_load(path):
+            world = loader.load(path)
             shapely.prepare(world.free)  # every location and route check asks it "covers?"
             if key is not None:
                 _remember(_WORLDS, key, world)
@@ -220,7 +222,11 @@ def _plugin_params(spec: ScenarioSpec, regs: Registries, file: Path) -> dict[str
             known.setdefault(entry.name, entry.obj)
     for name in spec.params:
         if name not in known:
-            raise UnknownNameError("plugin", name, known, file=file, field=f"params.{name}")
+            err = UnknownNameError("plugin", name, known, file=file, field=f"params.{name}")
+            hint = regs.missing_hint(name)
+            if hint:
+                err.annotate(hint)
+            raise err
     used = {spec.strategy, spec.perception, spec.social_cost, spec.navigation.model}
     used |= {h.motion for h in spec.humans}
     out: dict[str, Any] = {}

@@ -196,8 +196,8 @@ def test_plugins_json_lists_every_builtin_with_its_provider() -> None:
     result = invoke("plugins", "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert set(data) == {"plugins", "failed"}
-    assert data["failed"] == []
+    assert set(data) == {"plugins", "failed", "clashes", "overridden"}
+    assert data["failed"] == [] and data["clashes"] == [] and data["overridden"] == []
     assert set(data["plugins"]) == set(HOOKS)
     names = {kind: {e["name"] for e in entries} for kind, entries in data["plugins"].items()}
     assert "greedy" in names["strategies"]

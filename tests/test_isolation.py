@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,7 @@ from click.testing import CliRunner
 
 import desmrta.cli.plugins_cmd as plugins_cmd
 from desmrta.cli.main import cli
-from desmrta.plugins import build_registries
+from desmrta.plugins import build_registries, default_registries
 from desmrta.study.journal import read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,9 +38,11 @@ MODULES = {
     "iso_raising_hook": """
         import desmrta
 
+        from desmrta_builtins.strategies.greedy import Greedy
+
         @desmrta.hookimpl
         def desmrta_register_strategies(registry):
-            registry.register("iso-half", object())
+            registry.register("iso-half", Greedy())
             raise RuntimeError("iso_raising_hook: cannot register")
         """,
     # a good plugin, loaded between the two broken ones in sorted order
@@ -114,22 +117,81 @@ def test_plugins_named_in_the_environment_load_in_sorted_order(plugin_dir: Path)
     assert again.failures == regs.failures and again.plugins == regs.plugins
 
 
-def test_a_name_clash_between_environment_plugins_is_blamed_on_the_later_one(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.fixture
+def fresh_defaults() -> Iterator[None]:
+    """``default_registries()`` rebuilt for this test's environment, and again after it."""
+    default_registries.cache_clear()
+    yield
+    default_registries.cache_clear()
+
+
+def test_a_name_clash_between_environment_plugins_is_shown_and_an_error_on_use(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fresh_defaults: None
 ) -> None:
     for name in ("iso_b_second", "iso_a_first"):
         (tmp_path / f"{name}.py").write_text(
-            "import desmrta\n\n@desmrta.hookimpl\ndef desmrta_register_strategies(registry):\n"
-            f"    registry.register('iso-dup', {name!r})\n",
+            "import desmrta\nfrom desmrta_builtins.strategies.greedy import Greedy\n\n"
+            "@desmrta.hookimpl\ndef desmrta_register_strategies(registry):\n"
+            "    registry.register('iso-dup', Greedy())\n",
             encoding="utf-8",
         )
         monkeypatch.delitem(sys.modules, name, raising=False)
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setenv("DESMRTA_PLUGINS", "iso_b_second,iso_a_first")
-    regs = build_registries(entry_points=False)
-    assert regs.strategies.get("iso-dup") == "iso_a_first"
-    assert [f.plugin for f in regs.failures] == ["iso_b_second"]
-    assert "strategy 'iso-dup' is registered twice" in regs.failures[0].reason
+    listing = CliRunner().invoke(cli, ["plugins"])
+    clash = (
+        f"CLASH strategy 'iso-dup': registered by iso_b_second ({ENV_DIST}) and iso_a_first "
+        f"({ENV_DIST}); asking for it fails"
+    )
+    assert clash in listing.stdout.splitlines()
+    data = json.loads(CliRunner().invoke(cli, ["plugins", "--json"]).stdout)
+    assert [c["name"] for c in data["clashes"]] == ["iso-dup"]
+    result = CliRunner().invoke(cli, ["run", str(R1), "--strategy", "iso-dup"])
+    assert result.exit_code == 2
+    warning, error = result.stderr.splitlines()
+    assert warning.startswith("warning: strategy 'iso-dup' is registered by more than one plugin")
+    assert error.startswith(f"error: {R1}: strategy: strategy 'iso-dup' is registered by more")
+    assert error.endswith("(from --strategy iso-dup)")
+    assert result.stdout == ""
+    # a run that does not ask for the name runs, after the same warning
+    ok = CliRunner().invoke(cli, ["run", str(R1), "--strategy", "greedy", "--json"])
+    assert ok.exit_code == 0, ok.output
+    assert ok.stderr.splitlines() == [warning]
+    assert json.loads(ok.stdout)["finished"] is True
+
+
+def test_run_and_study_run_warn_once_per_failed_plugin_and_name_it_for_an_unknown_strategy(
+    plugin_dir: Path, tmp_path: Path, fresh_defaults: None
+) -> None:
+    result = CliRunner().invoke(cli, ["run", str(R1), "--strategy", "iso-half"])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert lines[:2] == [
+        f"warning: plugin {ENV_DIST} (iso_missing_dep) failed: ModuleNotFoundError: No module "
+        f"named '{MISSING}' (see `desmrta plugins`)",
+        f"warning: plugin {ENV_DIST} (iso_raising_hook) failed: RuntimeError: "
+        "iso_raising_hook: cannot register (see `desmrta plugins`)",
+    ]
+    assert lines[2].startswith(f"error: {R1}: strategy: unknown strategy 'iso-half'")
+    assert f"plugin {ENV_DIST} (iso_raising_hook) would have provided it but failed" in lines[2]
+    assert len(lines) == 3
+    study = tmp_path / "s.toml"
+    study.write_text(
+        f'scenarios = ["{R1}"]\nstrategies = ["iso-missing"]\nperceptions = ["global"]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    result = CliRunner().invoke(cli, ["study", "run", str(study), "--out", str(out)])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert lines[:2] == [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(lines) == 3
+    assert "unknown strategy 'iso-missing'" in lines[2]
+    # the entry point named like the strategy comes first
+    assert lines[2].index("(iso_missing_dep), which failed to load, may provide it") < lines[
+        2
+    ].index("(iso_raising_hook)")
+    assert not out.exists()
 
 
 # -- a strategy that raises during a run ---------------------------------------------------------

@@ -13,10 +13,11 @@ import pytest
 
 import desmrta
 from desmrta import hookimpl
-from desmrta.errors import PluginError
+from desmrta.errors import NameClashError, PluginError, UnknownNameError
 from desmrta.plugins import (
     ENTRY_POINT_GROUP,
     HOOKS,
+    KINDS,
     PluginFailure,
     Registries,
     build_registries,
@@ -28,49 +29,81 @@ from desmrta.registry import Provider, Registry
 IN_PROCESS = "(in-process)"
 
 
+def stub(kind: str, label: str = "") -> Any:
+    """The smallest object with the members of ``kind``'s protocol (never run)."""
+    methods: dict[str, Callable[..., Any]] = {
+        "strategies": lambda params, robot_id: None,
+        "perception": lambda params, world: None,
+        "human_motion": lambda humans, ctx: [],
+        "navigation": lambda params, world, goals, nav: None,
+        "social_cost": lambda params: None,
+        "metrics": lambda inputs: {},
+    }
+    names = {
+        "strategies": "create",
+        "perception": "build",
+        "human_motion": "trajectories",
+        "navigation": "build",
+        "social_cost": "build",
+        "metrics": "compute",
+    }
+    obj = types.SimpleNamespace(Params=None, label=label)
+    if kind == "world_loaders":
+        obj.can_load = lambda path: False
+        obj.load = lambda path: None
+    elif kind == "executors":
+        obj.open = lambda *, jobs, scheduler: None
+    else:
+        setattr(obj, names[kind], methods[kind])
+    if kind == "metrics":
+        obj.names = ("extra",)
+    return obj
+
+
 class EverythingPlugin:
     """One implementation of every hook, each registering one object named ``extra``."""
 
     @hookimpl
     def desmrta_register_strategies(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a strategy", description="from a test")
+        registry.register("extra", stub("strategies"), description="from a test")
 
     @hookimpl
     def desmrta_register_perception(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a perception model")
+        registry.register("extra", stub("perception"))
 
     @hookimpl
     def desmrta_register_human_motion(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a human motion model")
+        registry.register("extra", stub("human_motion"))
 
     @hookimpl
     def desmrta_register_navigation(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a navigation model")
+        registry.register("extra", stub("navigation"))
 
     @hookimpl
     def desmrta_register_world_loaders(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a world loader")
+        registry.register("extra", stub("world_loaders"))
 
     @hookimpl
     def desmrta_register_social_cost(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a social cost model")
+        registry.register("extra", stub("social_cost"))
 
     @hookimpl
     def desmrta_register_metrics(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "a metric")
+        registry.register("extra", stub("metrics"))
 
     @hookimpl
     def desmrta_register_executors(self, registry: Registry[Any]) -> None:
-        registry.register("extra", "an executor")
+        registry.register("extra", stub("executors"))
 
 
-def strategy_plugin(name: str) -> object:
-    """A plugin (a module, as an entry point would load) registering strategy ``name``."""
+def strategy_plugin(name: str, **marks: bool) -> object:
+    """A plugin (a module, as an entry point would load) registering strategy ``name``;
+    ``marks`` are hookimpl options (``trylast=True``)."""
     module = types.ModuleType(f"plugin_{name}")
 
-    @hookimpl
+    @hookimpl(**marks)
     def desmrta_register_strategies(registry: Registry[Any]) -> None:
-        registry.register(name, f"strategy {name}")
+        registry.register(name, stub("strategies", f"strategy {name}"))
 
     module.desmrta_register_strategies = desmrta_register_strategies  # type: ignore[attr-defined]
     return module
@@ -84,7 +117,7 @@ def returning(obj: object) -> Callable[[], object]:
 class BrokenPlugin:
     @hookimpl
     def desmrta_register_strategies(self, registry: Registry[Any]) -> None:
-        registry.register("half", "registered before the failure")
+        registry.register("half", stub("strategies", "registered before the failure"))
         raise RuntimeError("boom")
 
 
@@ -205,14 +238,23 @@ def test_an_in_process_plugin_implements_every_hook() -> None:
 def test_a_module_plugin_registers() -> None:
     regs = build_registries(extra=[("mine", strategy_plugin("mine"))], entry_points=False)
     assert regs.strategies.names() == ["mine"]
-    assert regs.strategies.get("mine") == "strategy mine"
+    assert regs.strategies.get("mine").label == "strategy mine"
 
 
 def test_a_hook_that_raises_is_recorded_and_does_not_stop_the_others() -> None:
     regs = build_registries(
         extra=[("broken", BrokenPlugin()), ("fine", strategy_plugin("fine"))],
     )
-    assert regs.failures == [PluginFailure("broken", IN_PROCESS, "", "RuntimeError: boom")]
+    assert regs.failures == [
+        PluginFailure(
+            "broken",
+            IN_PROCESS,
+            "",
+            "RuntimeError: boom",
+            stage="strategies",
+            lost=(("strategy", "half"),),
+        )
+    ]
     assert "fine" in regs.strategies
     assert "greedy" in regs.strategies
     assert regs.perception.names()  # later hooks still ran
@@ -220,28 +262,258 @@ def test_a_hook_that_raises_is_recorded_and_does_not_stop_the_others() -> None:
     assert "fine" in {p.plugin for p in regs.plugins}
 
 
-def test_a_duplicate_name_between_plugins_is_one_failure_naming_both() -> None:
+def test_a_name_clash_makes_the_name_an_error_naming_both_and_keeps_the_rest() -> None:
+    first = types.ModuleType("first")
+
+    @hookimpl
+    def desmrta_register_strategies(registry: Registry[Any]) -> None:
+        registry.register("dup", stub("strategies", "first"))
+        registry.register("only-first", stub("strategies"))
+
+    first.desmrta_register_strategies = desmrta_register_strategies  # type: ignore[attr-defined]
     regs = build_registries(
-        extra=[("first", strategy_plugin("dup")), ("second", strategy_plugin("dup"))],
-        entry_points=False,
+        extra=[("first", first), ("second", strategy_plugin("dup"))], entry_points=False
     )
-    assert len(regs.failures) == 1
-    failure = regs.failures[0]
-    assert "strategy 'dup' is registered twice" in failure.reason
-    assert "(in-process) (first)" in failure.reason
-    assert "(in-process) (second)" in failure.reason
-    winner = regs.strategies.entry("dup").provider.plugin
-    assert {winner, failure.plugin} == {"first", "second"}
+    # neither plugin failed: each keeps what it alone provides
+    assert regs.failures == []
+    assert regs.strategies.names() == ["dup", "only-first"]
+    with pytest.raises(NameClashError) as info:
+        regs.strategies.get("dup", file="s.toml", field="strategy")
+    message = str(info.value)
+    assert message.startswith("s.toml: strategy: strategy 'dup' is registered by more than one")
+    assert "(in-process) (first)" in message and "(in-process) (second)" in message
+    assert info.value.exit_code == 2
+    assert [e.provider.plugin for e in regs.strategies.clashes()["dup"]] == ["second", "first"]
+    assert regs.problems() == [
+        "strategy 'dup' is registered by more than one plugin ((in-process) (second) and "
+        "(in-process) (first)); asking for it is an error"
+    ]
 
 
-def test_a_third_party_reusing_a_builtin_name_is_reported() -> None:
+def test_a_third_party_reusing_a_builtin_name_does_not_silently_run_the_builtin(
+    tmp_path: Path,
+) -> None:
+    from desmrta.api import run_scenario
+
     regs = build_registries(extra=[("intruder", strategy_plugin("greedy"))])
-    assert len(regs.failures) == 1
-    reason = regs.failures[0].reason
-    assert "strategy 'greedy' is registered twice" in reason
-    assert "desmrta (builtin-strategies)" in reason
-    assert "(in-process) (intruder)" in reason
-    assert "greedy" in regs.strategies
+    assert regs.failures == []
+    assert "arbr" in regs.strategies  # the built-ins' other strategies stay
+    scenario = Path(__file__).resolve().parent / "data" / "tiny" / "ok.toml"
+    with pytest.raises(NameClashError) as info:
+        run_scenario(scenario, strategy="greedy", registries=regs)
+    assert "desmrta 0.1.0 (builtin-strategies)" in str(info.value)
+    assert "(in-process) (intruder)" in str(info.value)
+
+
+def test_the_same_plugin_registering_a_name_twice_fails() -> None:
+    class Twice:
+        @hookimpl
+        def desmrta_register_strategies(self, registry: Registry[Any]) -> None:
+            registry.register("twice", stub("strategies"))
+            registry.register("twice", stub("strategies"))
+
+    regs = build_registries(extra=[("twice", Twice())], entry_points=False)
+    assert [f.reason for f in regs.failures] == [
+        "strategy 'twice' is registered twice by (in-process) (twice)"
+    ]
+    assert "twice" not in regs.strategies
+
+
+# --- hook order: pluggy's tryfirst / trylast / registration order -------------------------
+
+
+def logging_plugin(name: str, log: list[str], **marks: bool) -> object:
+    module = types.ModuleType(name)
+
+    @hookimpl(**marks)
+    def desmrta_register_strategies(registry: Registry[Any]) -> None:
+        log.append(name)
+        registry.register("shared", stub("strategies", name))
+        registry.register(f"own-{name}", stub("strategies", name))
+
+    module.desmrta_register_strategies = desmrta_register_strategies  # type: ignore[attr-defined]
+    return module
+
+
+def test_hooks_are_called_in_pluggys_order() -> None:
+    log: list[str] = []
+    plugins = [
+        ("last", logging_plugin("last", log, trylast=True)),
+        ("early", logging_plugin("early", log)),
+        ("first", logging_plugin("first", log, tryfirst=True)),
+        ("late", logging_plugin("late", log)),
+    ]
+    regs = build_registries(extra=plugins, entry_points=False)
+    # tryfirst, then the plain ones last-registered first, then trylast
+    assert log == ["first", "late", "early", "last"]
+    assert regs.strategies.entry("own-last").provider.plugin == "last"
+    # tryfirst won "shared"; the plain ones clash with it; the fallback is just overridden
+    assert [e.provider.plugin for e in regs.strategies.clashes()["shared"]] == [
+        "first",
+        "late",
+        "early",
+    ]
+    assert [(a.provider.plugin, b.provider.plugin) for a, b in regs.strategies.overridden()] == [
+        ("last", "first")
+    ]
+
+
+@pytest.mark.parametrize("order", ["fallback-first", "override-first"])
+def test_a_trylast_fallback_loses_to_an_override(
+    order: str, fake_entry_points: list[FakeEntryPoint]
+) -> None:
+    log: list[str] = []
+    fallback = FakeEntryPoint(
+        "a-fallback", returning(logging_plugin("fallback", log, trylast=True)), log
+    )
+    override = FakeEntryPoint("b-override", returning(strategy_plugin("shared")), log)
+    pair = [fallback, override] if order == "fallback-first" else [override, fallback]
+    fake_entry_points.extend(pair)
+    regs = build_registries()
+    assert regs.failures == []  # the override is not blamed for taking the name
+    assert regs.strategies.get("shared").label == "strategy shared"
+    assert regs.strategies.get("own-fallback").label == "fallback"  # the rest stays
+    assert regs.strategies.clashes() == {}
+    [(lost, won)] = regs.strategies.overridden()
+    assert (lost.provider.plugin, won.provider.plugin) == ("a-fallback", "b-override")
+
+
+def test_a_hook_wrapper_is_refused() -> None:
+    class Wrapper:
+        @hookimpl(wrapper=True)
+        def desmrta_register_strategies(self, registry: Registry[Any]) -> Any:
+            return (yield)
+
+    regs = build_registries(extra=[("wrapper", Wrapper())], entry_points=False)
+    assert [f.plugin for f in regs.failures] == ["wrapper"]
+    assert "is a hook wrapper" in regs.failures[0].reason
+
+
+# --- registrations are checked against the protocol ---------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("obj", "problem"),
+    [
+        ("a string", "it has no attribute 'Params' (found a str)"),
+        (types.SimpleNamespace(Params=None), "it has no method 'create'"),
+        (
+            types.SimpleNamespace(Params=dict, create=lambda params, robot_id: None),
+            "its Params must be None or a frozen dataclass, found <class 'dict'>",
+        ),
+        (
+            types.SimpleNamespace(Params=None, create=lambda robot_id: None),
+            "its 'create' cannot be called as the protocol calls it: (params, robot_id): "
+            "too many positional arguments",
+        ),
+        (types.SimpleNamespace(Params=None, create=3), "its 'create' is not callable"),
+    ],
+)
+def test_a_registration_that_is_not_a_strategy_factory_fails_naming_the_plugin(
+    obj: object, problem: str
+) -> None:
+    class Bad:
+        @hookimpl
+        def desmrta_register_strategies(self, registry: Registry[Any]) -> None:
+            registry.register("fine", stub("strategies"))
+            registry.register("bad", obj)
+
+    regs = build_registries(extra=[("acme", Bad())], entry_points=False)
+    [failure] = regs.failures
+    assert failure.plugin == "acme"
+    assert failure.reason.startswith(
+        "plugin (in-process) (acme): strategy 'bad' is not a StrategyFactory: " + problem
+    ), failure.reason
+    assert "fine" not in regs.strategies  # the call is rolled back as a whole
+
+
+def test_every_kind_checks_its_own_protocol() -> None:
+    for attr, hook_name in HOOKS.items():
+        plugin = types.ModuleType(f"wrong_{attr}")
+
+        @hookimpl(specname=hook_name)
+        def register(registry: Registry[Any]) -> None:
+            registry.register("wrong", object())
+
+        plugin.register = register  # type: ignore[attr-defined]
+        regs = build_registries(extra=[("wrong", plugin)], entry_points=False)
+        [failure] = regs.failures
+        assert f"{KINDS[attr]} 'wrong' is not a " in failure.reason, failure.reason
+        assert failure.stage == attr
+
+
+def test_a_registry_of_a_protocol_accepts_a_real_builtin() -> None:
+    regs = default_registries()
+    for attr in HOOKS:
+        registry = getattr(regs, attr)
+        fresh: Registry[Any] = Registry("x", registry.protocol)
+        for e in registry.entries():
+            fresh.register(e.name, e.obj)  # every built-in passes the register-time check
+        assert len(fresh) == len(registry)
+
+
+# --- plugins that register nothing, and what failed plugins would have provided ----------
+
+
+def test_a_module_without_any_hookimpl_is_reported(
+    fake_entry_points: list[FakeEntryPoint],
+) -> None:
+    log: list[str] = []
+    empty = types.ModuleType("acme_empty")
+    undecorated = types.ModuleType("acme_undecorated")
+    undecorated.desmrta_register_strategies = lambda registry: None  # type: ignore[attr-defined]
+    fake_entry_points.append(FakeEntryPoint("empty", returning(empty), log))
+    fake_entry_points.append(FakeEntryPoint("undecorated", returning(undecorated), log))
+    regs = build_registries()
+    assert [(f.plugin, f.reason) for f in regs.failures] == [
+        ("empty", "registers nothing: it has no function decorated with @desmrta.hookimpl"),
+        (
+            "undecorated",
+            "registers nothing: desmrta_register_strategies is not decorated with "
+            "@desmrta.hookimpl",
+        ),
+    ]
+    assert regs.plugins == []
+    assert regs.problems()[0] == (
+        "plugin dist-empty 9.9 (empty) failed: registers nothing: it has no function "
+        "decorated with @desmrta.hookimpl"
+    )
+
+
+def test_an_unknown_name_names_the_failed_plugin_that_may_provide_it(
+    fake_entry_points: list[FakeEntryPoint],
+) -> None:
+    log: list[str] = []
+
+    def fail() -> object:
+        raise ImportError("No module named 'torch'")
+
+    fake_entry_points.append(FakeEntryPoint("other-broken", fail, log))
+    fake_entry_points.append(FakeEntryPoint("risk-horizon", fail, log))
+    fake_entry_points.append(FakeEntryPoint("half", returning(BrokenPlugin()), log))
+    regs = build_registries()
+    with pytest.raises(UnknownNameError) as info:
+        regs.strategies.get("risk-horizon", field="--strategy")
+    # the plugin named like the request first, then any other whose module failed
+    assert str(info.value) == (
+        "--strategy: unknown strategy 'risk-horizon' (plugin dist-risk-horizon 9.9 "
+        "(risk-horizon), which failed to load, may provide it: ImportError: No module named "
+        "'torch'; plugin dist-other-broken 9.9 (other-broken), which failed to load, may "
+        "provide it: ImportError: No module named 'torch'; plugin dist-half 9.9 (half), "
+        "which failed to load, may provide it: RuntimeError: boom)"
+    )
+    with pytest.raises(UnknownNameError, match=r"plugin dist-half 9.9 \(half\) would have "):
+        regs.strategies.get("half")
+    # a perception model cannot come from a strategy hook that raised
+    with pytest.raises(UnknownNameError) as info:
+        regs.perception.get("ring")
+    assert "(half)" not in str(info.value) and "(risk-horizon)" in str(info.value)
+
+
+def test_without_failures_an_unknown_name_is_only_did_you_mean() -> None:
+    with pytest.raises(UnknownNameError) as info:
+        default_registries().strategies.get("greedyy")
+    assert str(info.value) == "unknown strategy 'greedyy'; did you mean 'greedy'?"
 
 
 def test_a_misspelt_hook_is_a_failure_with_did_you_mean() -> None:
@@ -333,3 +605,32 @@ def test_the_example_plugin_in_the_docs_runs(monkeypatch: pytest.MonkeyPatch) ->
     assert outcome.record["strategy"] == "lazy"
     assert outcome.record["finished"] is True
     assert outcome.record["tasks"][0]["completed_at_s"] > 2.0
+
+
+@pytest.mark.parametrize(("attr", "name"), [("metrics", "paper"), ("world_loaders", "geojson")])
+def test_a_metric_or_world_loader_two_plugins_register_fails_the_run_instead_of_picking(
+    attr: str, name: str
+) -> None:
+    from desmrta.api import run_scenario
+
+    class Again:
+        @hookimpl(specname=HOOKS[attr])
+        def register(self, registry: Registry[Any]) -> None:
+            registry.register(name, stub(attr))
+
+    regs = build_registries(extra=[("again", Again())])
+    assert regs.failures == []
+    scenario = Path(__file__).resolve().parent / "data" / "tiny" / "ok.toml"
+    with pytest.raises(NameClashError, match=f"{KINDS[attr]} '{name}' is registered by"):
+        run_scenario(scenario, registries=regs)
+
+
+def test_an_unknown_params_table_names_a_failed_plugin() -> None:
+    from desmrta.api import run_scenario
+
+    regs = build_registries(extra=[("risk-horizon", BrokenPlugin())])
+    scenario = Path(__file__).resolve().parent / "data" / "tiny" / "ok.toml"
+    with pytest.raises(UnknownNameError) as info:
+        run_scenario(scenario, overrides=["params.half.x=1"], registries=regs)
+    assert "unknown plugin 'half'" in str(info.value)
+    assert "plugin (in-process) (risk-horizon) would have provided it but failed" in str(info.value)

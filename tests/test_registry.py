@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from desmrta.errors import PluginError, UnknownNameError
+from desmrta.errors import NameClashError, PluginError, UnknownNameError
 from desmrta.registry import UNKNOWN_PROVIDER, Provider, Registry
 
 ACME = Provider("acme-robotics", "1.2.0", "acme")
@@ -35,16 +35,49 @@ def test_direct_registration_has_the_unknown_provider() -> None:
     assert reg.entry("m").provider == UNKNOWN_PROVIDER
 
 
-def test_duplicate_names_are_rejected_naming_both_providers() -> None:
+def test_a_name_two_providers_register_is_a_clash_naming_both() -> None:
     reg = make()
     reg.provider = LAB
-    with pytest.raises(PluginError) as info:
-        reg.register("greedy", "other")
+    reg.register("greedy", "other")
+    with pytest.raises(NameClashError) as info:
+        reg.get("greedy", file="s.toml", field="strategy")
     message = str(info.value)
-    assert "strategy 'greedy' is registered twice" in message
-    assert "acme-robotics (acme)" in message
-    assert "lab-plugins (lab)" in message
-    assert reg.get("greedy") == "G"  # the first registration stays
+    assert "strategy 'greedy' is registered by more than one plugin" in message
+    assert "acme-robotics 1.2.0 (acme) and lab-plugins 0.3 (lab)" in message
+    assert reg.names() == ["arbr", "greedy"]
+    assert [e.obj for e in reg.clashes()["greedy"]] == ["G", "other"]
+
+
+def test_a_fallback_that_finds_its_name_taken_is_overridden_not_a_clash() -> None:
+    reg = make()
+    reg.provider = LAB
+    reg.fallback = True
+    reg.register("greedy", "fallback")
+    reg.register("periodic", "P")
+    assert reg.get("greedy") == "G" and reg.get("periodic") == "P"
+    assert reg.clashes() == {}
+    [(lost, won)] = reg.overridden()
+    assert (lost.obj, lost.provider, won.provider) == ("fallback", LAB, ACME)
+
+
+def test_the_same_provider_registering_a_name_twice_is_a_plugin_error() -> None:
+    reg = make()
+    with pytest.raises(PluginError, match=r"'greedy' is registered twice by acme-robotics 1\.2\.0"):
+        reg.register("greedy", "again")
+
+
+def test_rollback_undoes_entries_clashes_and_overrides() -> None:
+    reg = make()
+    mark = reg.checkpoint()
+    reg.provider = LAB
+    reg.register("greedy", "clash")
+    reg.register("new", "N")
+    reg.fallback = True
+    reg.register("arbr", "fallback")
+    reg.rollback(mark)
+    assert reg.names() == ["arbr", "greedy"]
+    assert reg.get("greedy") == "G"
+    assert reg.clashes() == {} and reg.overridden() == []
 
 
 @pytest.mark.parametrize("name", ["", None, 3])

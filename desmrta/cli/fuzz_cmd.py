@@ -50,9 +50,9 @@ def fuzz(
     invariants. Prints one line per failing run, with the `desmrta run` command that
     replays it; exits 1 if any failed."""
     from desmrta import fuzz as fz
-    from desmrta.plugins import default_registries
+    from desmrta.cli.plugin_warnings import loaded_registries
 
-    regs = default_registries()
+    regs = loaded_registries()
     for name in strategies:
         regs.strategies.get(name, field="--strategy")
     names = list(strategies) or regs.strategies.names()

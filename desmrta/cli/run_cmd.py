@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from desmrta.api import dumps_record, record_sources, run_scenario, write_outputs
+from desmrta.cli.plugin_warnings import loaded_registries
 
 
 @click.command()
@@ -37,8 +38,14 @@ def run(
         from desmrta.errors import UserError
 
         raise UserError("expected a folder for --out, found a file", file=out)
+    regs = loaded_registries()
     outcome = run_scenario(
-        scenario, strategy=strategy, perception=perception, seed=seed, overrides=overrides
+        scenario,
+        strategy=strategy,
+        perception=perception,
+        seed=seed,
+        overrides=overrides,
+        registries=regs,
     )
     # the record says where its files are, so `desmrta replay` can find the map
     sources = record_sources(scenario, overrides)

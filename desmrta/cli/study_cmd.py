@@ -34,8 +34,10 @@ def run(
     force: bool,
 ) -> None:
     """Run (or resume) STUDY_FILE into --out: runs.jsonl, manifest.json, runs.parquet."""
+    from desmrta.cli.plugin_warnings import loaded_registries
     from desmrta.study.runner import run_study
 
+    loaded_registries()
     result = run_study(
         study_file,
         out,

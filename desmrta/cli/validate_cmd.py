@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from desmrta.api import prepare
+from desmrta.cli.plugin_warnings import loaded_registries
 from desmrta.context import build_context
 
 
@@ -19,7 +20,13 @@ def validate(
     file: Path, strategy: str | None, perception: str | None, overrides: tuple[str, ...]
 ) -> None:
     """Check FILE: fields, world, spots, clearance and reachability of every task."""
-    scenario, regs = prepare(file, strategy=strategy, perception=perception, overrides=overrides)
+    scenario, regs = prepare(
+        file,
+        strategy=strategy,
+        perception=perception,
+        overrides=overrides,
+        registries=loaded_registries(),
+    )
     ctx = build_context(scenario, regs)
     s = scenario.spec
     click.echo(
