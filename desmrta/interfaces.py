@@ -27,6 +27,23 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
+# --- what every factory has ----------------------------------------------------------------
+
+
+class Factory(Protocol):
+    """What every registered factory declares: its parameters.
+
+    ``Params`` is read-only here so that a class attribute (``Params = GreedyParams`` or
+    ``Params = None``) satisfies it: a protocol's plain attribute would be mutable, and a
+    class's ``type[GreedyParams]`` could then not stand for ``type | None``.
+    """
+
+    @property
+    def Params(self) -> type | None:
+        """The frozen dataclass a ``[params.NAME]`` table is parsed into, or ``None``."""
+        ...
+
+
 # --- worlds -------------------------------------------------------------------------------
 
 
@@ -61,10 +78,8 @@ class Navigator(Protocol):
         ...
 
 
-class NavigationModel(Protocol):
+class NavigationModel(Factory, Protocol):
     """Builds a :class:`Navigator` for one world and set of goals."""
-
-    Params: type | None
 
     def build(
         self,
@@ -115,10 +130,8 @@ class HumanContext:
     params: Any = None
 
 
-class HumanMotionModel(Protocol):
+class HumanMotionModel(Factory, Protocol):
     """Turns human specs into trajectories; scripted and recorded models both do."""
-
-    Params: type | None
 
     def trajectories(
         self, humans: Sequence[ResolvedHuman], ctx: HumanContext
@@ -136,8 +149,8 @@ class Perceiver(Protocol):
         ...
 
 
-class PerceptionModel(Protocol):
-    Params: type | None
+class PerceptionModel(Factory, Protocol):
+    """Builds a :class:`Perceiver` for one run."""
 
     def build(self, params: Any, world: World) -> Perceiver: ...
 
@@ -158,8 +171,8 @@ class SocialCostShape(Protocol):
         ...
 
 
-class SocialCostModel(Protocol):
-    Params: type | None
+class SocialCostModel(Factory, Protocol):
+    """Builds a :class:`SocialCostShape` for one run."""
 
     def build(self, params: Any) -> SocialCostShape: ...
 
@@ -191,8 +204,8 @@ class Strategy(Protocol):
         ...
 
 
-class StrategyFactory(Protocol):
-    Params: type | None
+class StrategyFactory(Factory, Protocol):
+    """Creates one :class:`Strategy` per robot at the start of each run."""
 
     def create(self, params: Any, robot_id: str) -> Strategy: ...
 
@@ -231,11 +244,13 @@ class MetricInputs:
     finished: bool
 
 
-class Metric(Protocol):
+class Metric(Factory, Protocol):
     """Computes named values from a run's ground truth."""
 
-    Params: type | None
-    names: tuple[str, ...]
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The value names ``compute`` reports (unique across metrics)."""
+        ...
 
     def compute(self, inputs: MetricInputs) -> Mapping[str, float | int | None]: ...
 
@@ -253,10 +268,8 @@ class ExecutorSession(Protocol):
     def close(self) -> None: ...
 
 
-class Executor(Protocol):
+class Executor(Factory, Protocol):
     """Where a study's runs execute (a local process pool, a Dask cluster, …)."""
-
-    Params: type | None
 
     def open(self, *, jobs: int, scheduler: str | None) -> ExecutorSession:
         """Start workers or connect to them.

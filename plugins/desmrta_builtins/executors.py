@@ -21,6 +21,7 @@ from urllib.parse import urlsplit
 
 from desmrta import hookimpl
 from desmrta.errors import UserError
+from desmrta.interfaces import Executor
 from desmrta.registry import Registry
 
 #: how often a task is re-sent after the worker running it died
@@ -224,7 +225,7 @@ class DaskExecutor:
 
 
 @hookimpl
-def desmrta_register_executors(registry: Registry[Any]) -> None:
+def desmrta_register_executors(registry: Registry[Executor]) -> None:
     registry.register("local", LocalExecutor(), description="embedded process pool (default)")
     registry.register(
         "dask", DaskExecutor(), description="dask.distributed cluster or LocalCluster"

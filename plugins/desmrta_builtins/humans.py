@@ -18,12 +18,11 @@ checks the route a run will walk.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import HumanContext, ResolvedHuman, Trajectory
+from desmrta.interfaces import HumanContext, HumanMotionModel, ResolvedHuman, Trajectory
 from desmrta.registry import Registry
 from desmrta.spec import Distribution
 
@@ -113,7 +112,7 @@ class ScriptedHumans:
 
 
 @hookimpl
-def desmrta_register_human_motion(registry: Registry[Any]) -> None:
+def desmrta_register_human_motion(registry: Registry[HumanMotionModel]) -> None:
     registry.register(
         "scripted", ScriptedHumans(), description="waypoint routes with W/S/A dynamics"
     )

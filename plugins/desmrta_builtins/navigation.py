@@ -16,7 +16,7 @@ import numpy as np
 from desmrta import hookimpl
 from desmrta.fields import DistanceField, FieldCache, Trails, descend, resample
 from desmrta.grid import OccupancyGrid, rasterise
-from desmrta.interfaces import FloatArray
+from desmrta.interfaces import FloatArray, NavigationModel
 from desmrta.registry import Registry
 from desmrta.schema import spec_field
 from desmrta.spec import NavigationSpec
@@ -149,7 +149,7 @@ class FMMNavigation:
 
 
 @hookimpl
-def desmrta_register_navigation(registry: Registry[Any]) -> None:
+def desmrta_register_navigation(registry: Registry[NavigationModel]) -> None:
     registry.register(
         "fmm",
         FMMNavigation(),

@@ -12,7 +12,7 @@ import numpy as np
 import shapely
 
 from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray
+from desmrta.interfaces import BoolArray, FloatArray, PerceptionModel
 from desmrta.registry import Registry
 from desmrta.schema import spec_field
 from desmrta.world import World
@@ -82,7 +82,7 @@ class ConicPerception:
 
 
 @hookimpl
-def desmrta_register_perception(registry: Registry[Any]) -> None:
+def desmrta_register_perception(registry: Registry[PerceptionModel]) -> None:
     registry.register("global", GlobalPerception(), description="every person, every update")
     registry.register(
         "conic",

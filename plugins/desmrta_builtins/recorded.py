@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 from desmrta import hookimpl
 from desmrta.errors import SpecError
-from desmrta.interfaces import HumanContext, ResolvedHuman, Trajectory
+from desmrta.interfaces import HumanContext, HumanMotionModel, ResolvedHuman, Trajectory
 from desmrta.recorded import (
     Placement,
     normalise_id,
@@ -184,7 +184,7 @@ class RosbagHumans(_Recorded):
 
 
 @hookimpl
-def desmrta_register_human_motion(registry: Registry[Any]) -> None:
+def desmrta_register_human_motion(registry: Registry[HumanMotionModel]) -> None:
     registry.register("csv", CsvHumans(), description="recorded people from a CSV of t, id, x, y")
     registry.register(
         "eth-ucy",

@@ -9,9 +9,9 @@ or imports the map into a world folder (``desmrta world import-ros``) to name pl
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from desmrta import hookimpl
+from desmrta.interfaces import WorldLoader
 from desmrta.polygonise import world_from_map
 from desmrta.registry import Registry
 from desmrta.rosmap import load_map
@@ -31,7 +31,7 @@ class RosMapLoader:
 
 
 @hookimpl
-def desmrta_register_world_loaders(registry: Registry[Any]) -> None:
+def desmrta_register_world_loaders(registry: Registry[WorldLoader]) -> None:
     registry.register(
         "rosmap", RosMapLoader(), description="ROS map_server YAML + image (Nav2 semantics)"
     )

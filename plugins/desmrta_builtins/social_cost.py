@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import FloatArray
+from desmrta.interfaces import FloatArray, SocialCostModel
 from desmrta.registry import Registry
 from desmrta.schema import spec_field
 
@@ -74,7 +74,7 @@ class Elongated:
 
 
 @hookimpl
-def desmrta_register_social_cost(registry: Registry[Any]) -> None:
+def desmrta_register_social_cost(registry: Registry[SocialCostModel]) -> None:
     registry.register("isotropic", Isotropic(), description="round personal space, σ_s = 0.5 m")
     registry.register(
         "elongated", Elongated(), description="personal space stretched along the walking direction"

@@ -22,6 +22,7 @@ from shapely.geometry.base import BaseGeometry
 
 from desmrta import hookimpl
 from desmrta.errors import SpecError, UserError
+from desmrta.interfaces import WorldLoader
 from desmrta.registry import Registry
 from desmrta.world import Spot, World
 
@@ -198,5 +199,5 @@ def _need(geom: BaseGeometry, types: tuple[str, ...], file: Path, field: str) ->
 
 
 @hookimpl
-def desmrta_register_world_loaders(registry: Registry[Any]) -> None:
+def desmrta_register_world_loaders(registry: Registry[WorldLoader]) -> None:
     registry.register("geojson", GeoJSONLoader(), description="GeoJSON map (metres, local frame)")

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 from desmrta import hookimpl
 from desmrta.agent import RobotAgent
 from desmrta.comms import Message
+from desmrta.interfaces import StrategyFactory
 from desmrta.registry import Registry
 from desmrta.schema import spec_field
 
@@ -108,7 +108,7 @@ class NearestFirst:
 
 
 @hookimpl
-def desmrta_register_strategies(registry: Registry[Any]) -> None:
+def desmrta_register_strategies(registry: Registry[StrategyFactory]) -> None:
     registry.register(
         "nearest-first",
         NearestFirst(),

@@ -4,12 +4,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import shapely
 from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray
+from desmrta.interfaces import BoolArray, FloatArray, PerceptionModel
 from desmrta.registry import Registry
 from desmrta.schema import spec_field
 from desmrta.world import World
@@ -55,7 +54,7 @@ class Ring:
 
 
 @hookimpl
-def desmrta_register_perception(registry: Registry[Any]) -> None:
+def desmrta_register_perception(registry: Registry[PerceptionModel]) -> None:
     registry.register(
         "ring", Ring(), description="360° ring sensor (3 m), occluded by walls and obstacles"
     )
