@@ -8,12 +8,15 @@ import or raises while registering is recorded as failed and the others still lo
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
 import importlib.metadata as md
 import os
+import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -284,6 +287,37 @@ def _register(pm: pluggy.PluginManager, plugin: object, name: str) -> None:
             else "it has no function decorated with @desmrta.hookimpl"
         )
         raise PluginError(f"registers nothing: {why}")
+
+
+def source_hash(plugin: object) -> str | None:
+    """SHA-256 of the source files a plugin is made of, so a study notices a plugin edited
+    without a new version (an editable install, a plugin being fixed).
+
+    The files are every ``*.py`` under the plugin module's top-level package (its
+    ``__file__`` alone for a top-level module): helpers the module imports from its own
+    package count, desmrta's kernel and other distributions do not. A plugin object that is
+    not a module is hashed through its class's module. ``None`` if there are no files.
+    """
+    module = plugin if isinstance(plugin, ModuleType) else sys.modules.get(type(plugin).__module__)
+    if module is None or not getattr(module, "__name__", ""):
+        return None
+    top = sys.modules.get(module.__name__.partition(".")[0], module)
+    file = getattr(top, "__file__", None)
+    if not file:
+        return None
+    path = Path(file)
+    return _hash_files(path.parent if path.name == "__init__.py" else path)
+
+
+@functools.cache
+def _hash_files(root: Path) -> str:
+    # cached: a study hashes the built-ins' one package for each of their entry points
+    files = sorted(root.rglob("*.py")) if root.is_dir() else [root]
+    digest = hashlib.sha256()
+    for f in files:
+        rel = f.relative_to(root).as_posix() if root.is_dir() else f.name
+        digest.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    return digest.hexdigest()
 
 
 def _const(obj: object) -> Callable[[], object]:

@@ -29,6 +29,7 @@ from click.testing import CliRunner, Result
 from desmrta import __version__
 from desmrta.cli.main import cli
 from desmrta.overrides import apply_overrides
+from desmrta.plugins import source_hash
 from desmrta.study.journal import Journal, read_rows
 from desmrta.study.progress import Progress
 from desmrta.study.spec import load_study
@@ -37,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "tests" / "data" / "studies"
 SMALL = STUDIES / "arena-small.toml"
 WITH_PLUGINS = STUDIES / "with-plugins.toml"
+FLAKY = STUDIES / "flaky.toml"
 TEST_PLUGINS = ROOT / "tests" / "plugins_for_tests"
 R1 = ROOT / "worlds" / "arena-r1" / "r-i.toml"
 
@@ -177,6 +179,104 @@ def test_runs_override_keeps_ids_and_seeds_of_the_first_runs() -> None:
     assert two.content_hash == five.content_hash == hashlib.sha256(SMALL.read_bytes()).hexdigest()
 
 
+def scoped_study(tmp_path: Path, grid: str, strategies: str = '"non-adaptive", "arbr"') -> Path:
+    study = tmp_path / "scoped.toml"
+    study.write_text(
+        f'scenarios = ["{R1}"]\nstrategies = [{strategies}]\n'
+        'perceptions = ["global", "conic"]\nruns = 2\nseed = 2019\n[grid]\n' + grid,
+        encoding="utf-8",
+    )
+    return study
+
+
+def test_a_grid_key_of_a_strategys_params_multiplies_only_that_strategys_cells(
+    tmp_path: Path,
+) -> None:
+    study = scoped_study(
+        tmp_path,
+        '"params.arbr.gamma_min" = [1.0, 2.0, 3.0]\n"comms.loss_probability" = [0.0, 0.1]\n',
+    )
+    tasks = load_study(study).tasks
+    cells: dict[tuple[str, str], set[str]] = {}
+    for t in tasks:
+        cells.setdefault((t.strategy, t.perception), set()).add(
+            json.dumps(dict(t.params), sort_keys=True)
+        )
+    # the unscoped key multiplies every cell; the scoped one only arbr's
+    assert {k: len(v) for k, v in cells.items()} == {
+        ("non-adaptive", "global"): 2,
+        ("non-adaptive", "conic"): 2,
+        ("arbr", "global"): 6,
+        ("arbr", "conic"): 6,
+    }
+    na = [t for t in tasks if t.strategy == "non-adaptive"]
+    assert all("params.arbr.gamma_min" not in t.params for t in na)
+    assert not any("params.arbr" in o for t in na for o in t.overrides)
+    arbr = [t for t in tasks if t.strategy == "arbr"]
+    assert all("params.arbr.gamma_min=" in " ".join(t.overrides) for t in arbr)
+    assert [t.index for t in tasks] == list(range(len(tasks))) and len(tasks) == 2 * 16
+    # an arbr cell has the id it has in a study of arbr alone (the scoping changes no id)
+    alone = load_study(
+        scoped_study(
+            tmp_path,
+            '"params.arbr.gamma_min" = [1.0, 2.0, 3.0]\n"comms.loss_probability" = [0.0, 0.1]\n',
+            '"arbr"',
+        )
+    )
+    assert {t.run_id for t in alone.tasks} == {t.run_id for t in arbr}
+
+
+def test_a_grid_key_of_a_perception_models_params_multiplies_only_its_cells(
+    tmp_path: Path,
+) -> None:
+    tasks = load_study(scoped_study(tmp_path, '"params.conic.range_m" = [2.0, 4.0]\n')).tasks
+    per = {p: len({t.cell for t in tasks if t.perception == p}) for p in ("global", "conic")}
+    assert per == {"global": 2, "conic": 4}  # 2 strategies × (1 or 2 values)
+
+
+def test_shipped_studies_keep_their_run_ids() -> None:
+    # the ids (hashes of each cell's configuration) the journals of these studies were
+    # written with before grid keys could be scoped; paper-gamma-min and arbr-gamma-min
+    # run arbr alone, so their scoped key applies to every cell as before
+    expected = {
+        "paper.toml": "a4df846bc2ddd09c",
+        "paper-gamma-min.toml": "14b8d59bbd59daa9",
+        "arbr-gamma-min.toml": "dd02e9a6cce6f850",
+        "reliability-loss.toml": "e5803aee24b153a6",
+    }
+    for name, digest in expected.items():
+        ids = sorted(t.run_id for t in load_study(ROOT / "studies" / name).tasks)
+        assert hashlib.sha256(" ".join(ids).encode()).hexdigest()[:16] == digest, name
+
+
+@pytest.mark.parametrize(
+    ("grid", "strategies", "message"),
+    [
+        (
+            '"params.greedy.rebroadcast" = [true, false]\n',
+            '"non-adaptive", "arbr"',
+            "grid.params.greedy.rebroadcast: expected a parameter of a plugin the study's runs "
+            "use, found 'params.greedy.rebroadcast'; 'greedy' is a strategy this study does not "
+            "run (it runs 'non-adaptive', 'arbr')",
+        ),
+        (
+            '"params.global.x" = [1, 2]\n',
+            '"global"',
+            "grid.params.global.x: expected a parameter of one strategy or one perception model",
+        ),
+    ],
+    ids=["unrun-strategy", "strategy-and-perception"],
+)
+def test_a_grid_key_for_a_plugin_the_study_does_not_run_is_refused(
+    tmp_path: Path, grid: str, strategies: str, message: str
+) -> None:
+    out = tmp_path / "out"
+    result = study_run(scoped_study(tmp_path, grid, strategies), out)
+    assert result.exit_code == 2, result.output
+    assert message in one_line_error(result.stderr)
+    assert not out.exists()
+
+
 # --- the journal, the manifest, the parquet file --------------------------------------------
 
 
@@ -216,7 +316,11 @@ def test_manifest_names_hash_versions_seed_and_times(small: tuple[Path, Result])
     assert m["study_hash"] == hashlib.sha256(SMALL.read_bytes()).hexdigest()
     assert m["study_file"] == str(SMALL)
     assert m["desmrta_version"] == __version__
-    assert m["plugins"]["builtin-strategies"] == f"desmrta {__version__}"
+    strategies = m["plugins"]["builtin-strategies"]
+    assert (strategies["distribution"], strategies["version"]) == ("desmrta", __version__)
+    assert strategies["source_sha256"] == source_hash(sys.modules["desmrta_builtins.strategies"])
+    # every built-in is one package: one hash, which a change to any of its files changes
+    assert m["plugins"]["builtin-worlds"]["source_sha256"] == strategies["source_sha256"]
     assert m["python"] == ".".join(map(str, sys.version_info[:3]))
     assert m["numpy"] == np.__version__
     assert (m["root_seed"], m["runs_per_cell"], m["planned_runs"]) == (2019, 2, 4)
@@ -371,14 +475,21 @@ def test_resume_refuses_other_versions_but_not_a_plugin_installed_since(
         return study_run(SMALL, out, "--jobs", "1")
 
     plugins = dict(original["plugins"])
-    plugins["builtin-strategies"] = "desmrta 0.0.1"
+    now = plugins["builtin-strategies"]
+    plugins["builtin-strategies"] = {**now, "version": "0.0.1"}
     before = snapshot(out)
     result = resume_with(plugins=plugins)
     assert result.exit_code == 2
+    digest = now["source_sha256"][:12]
     assert (
-        f"plugins changed: builtin-strategies desmrta 0.0.1 → desmrta {__version__}"
-        in one_line_error(result.stderr)
+        f"plugin builtin-strategies: desmrta 0.0.1, source {digest} → desmrta {__version__}, "
+        f"source {digest}" in one_line_error(result.stderr)
     )
+    # a manifest from before source hashes names a plugin by "distribution version" alone
+    old_style = {k: f"{v['distribution']} {v['version']}" for k, v in original["plugins"].items()}
+    result = resume_with(plugins={**old_style, "builtin-strategies": "desmrta 0.0.1"})
+    assert result.exit_code == 2
+    assert "plugin builtin-strategies: desmrta 0.0.1 → desmrta" in one_line_error(result.stderr)
     result = resume_with(desmrta_version="0.0.1")
     assert result.exit_code == 2
     assert f"desmrta version 0.0.1 → {__version__}" in one_line_error(result.stderr)
@@ -388,6 +499,8 @@ def test_resume_refuses_other_versions_but_not_a_plugin_installed_since(
     result = resume_with(plugins=plugins)
     assert result.exit_code == 0, result.output
     assert "0 run now, 4 already in the journal" in result.stderr
+    result = resume_with(plugins=old_style)  # same versions: the old manifest resumes
+    assert result.exit_code == 0, result.output
 
 
 def test_a_folder_with_other_files_is_refused(tmp_path: Path) -> None:
@@ -515,6 +628,89 @@ def test_a_run_that_raises_is_journaled_and_the_others_complete(tmp_path: Path) 
     assert again.returncode == 1
     assert "0 run now, 4 already in the journal, 2 failed" in again.stderr
     assert journal(out) == rows
+
+
+def test_retry_failed_runs_only_the_failed_runs_and_appends_their_rows(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    broken = process(
+        "study", "run", FLAKY, "--out", out, "--jobs", "2",
+        env=plugin_env("flaky_strategy", FLAKY_BROKEN="1"),
+    )  # fmt: skip
+    assert broken.returncode == 1, broken.stderr
+    first, _ = read_rows(out / "runs.jsonl")
+    failed = sorted(r["run_id"] for r in first if r["status"] == "error")
+    assert len(failed) == 2 and all(r["strategy"] == "flaky" for r in first if r["status"] != "ok")
+    fixed = plugin_env("flaky_strategy")
+    # the plugin fixed: a plain resume still does not redo them
+    again = process("study", "run", FLAKY, "--out", out, "--jobs", "1", env=fixed)
+    assert again.returncode == 1
+    assert "0 run now, 4 already in the journal, 2 failed" in again.stderr
+    retry = process("study", "run", FLAKY, "--out", out, "--jobs", "2", "--retry-failed", env=fixed)
+    assert retry.returncode == 0, retry.stderr
+    assert (
+        "4 runs planned: 2 run now (2 of them retried), 2 already in the journal, 0 failed"
+        in retry.stderr
+    )
+    rows, _ = read_rows(out / "runs.jsonl")
+    assert rows[:4] == first  # append-only: the failed rows stay, as history
+    assert sorted(r["run_id"] for r in rows[4:]) == failed
+    assert all(r["status"] == "ok" and r["finished"] for r in rows[4:])
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert [s.get("retried") for s in manifest["sessions"]] == [None, None, 2]
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(out / "runs.parquet").to_pylist()
+    assert sorted(r["run_id"] for r in table) == sorted({r["run_id"] for r in rows})
+    assert {r["status"] for r in table} == {"ok"}
+    # nothing left to retry: a retry runs nothing and the report counts each run once
+    done = process("study", "run", FLAKY, "--out", out, "--jobs", "1", "--retry-failed", env=fixed)
+    assert done.returncode == 0 and "0 run now, 4 already in the journal" in done.stderr
+    assert invoke("report", out).exit_code == 0
+    assert "4 runs in the journal, 0 failed" in (out / "report" / "index.html").read_text("utf-8")
+
+
+def test_a_plugin_whose_source_changed_is_refused_on_resume_unless_accepted(
+    tmp_path: Path,
+) -> None:
+    plugins = tmp_path / "plugins"
+    plugins.mkdir()
+    source = plugins / "edited_plugin.py"
+    source.write_text(
+        (TEST_PLUGINS / "flaky_strategy.py")
+        .read_text(encoding="utf-8")
+        .replace('"flaky"', '"edited"'),
+        encoding="utf-8",
+    )
+    study = tmp_path / "edited.toml"
+    study.write_text(
+        f'scenarios = ["{R1}"]\nstrategies = ["edited"]\nperceptions = ["global"]\nruns = 2\n',
+        encoding="utf-8",
+    )
+    env = plugin_env("edited_plugin", PYTHONPATH=str(plugins) + os.pathsep + str(ROOT / "plugins"))
+    out = tmp_path / "out"
+    args = ("study", "run", study, "--out", out, "--jobs", "1")
+    first = process(*args, "--runs", "1", env=env)
+    assert first.returncode == 0, first.stderr
+    old = json.loads((out / "manifest.json").read_text(encoding="utf-8"))["plugins"][
+        "edited_plugin"
+    ]
+    source.write_text(source.read_text(encoding="utf-8") + "# fixed a bug\n", encoding="utf-8")
+    before = snapshot(out)
+    refused = process(*args, "--runs", "1", env=env)
+    assert refused.returncode == 2
+    line = one_line_error(refused.stderr)
+    assert f"plugin edited_plugin: (DESMRTA_PLUGINS), source {old['source_sha256'][:12]} → " in line
+    assert "--accept-changed-plugins" in line
+    assert snapshot(out) == before
+    accepted = process(*args, "--runs", "1", "--accept-changed-plugins", env=env)
+    assert accepted.returncode == 0, accepted.stderr
+    assert "warning: resumed although plugin edited_plugin: " in accepted.stderr
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["plugins"]["edited_plugin"]["source_sha256"] != old["source_sha256"]
+    assert manifest["sessions"][-1]["plugins_changed"][0].startswith("plugin edited_plugin: ")
+    # the manifest now holds the accepted state: the next resume needs no flag
+    again = process(*args, "--runs", "1", env=env)
+    assert again.returncode == 0, again.stderr
+    assert "warning" not in again.stderr
 
 
 @pytest.mark.parametrize("jobs", ["1", "2"])

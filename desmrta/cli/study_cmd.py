@@ -24,6 +24,12 @@ def study() -> None:
 @click.option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
 @click.option("--runs", type=int, help="runs per cell, replacing the study's (quick looks)")
 @click.option("--force", is_flag=True, help="start over in --out if its study changed")
+@click.option("--retry-failed", is_flag=True, help="run again the runs whose journal row failed")
+@click.option(
+    "--accept-changed-plugins",
+    is_flag=True,
+    help="resume although a plugin changed since the journal began (recorded)",
+)
 def run(
     study_file: Path,
     out: Path,
@@ -32,6 +38,8 @@ def run(
     scheduler: str | None,
     runs: int | None,
     force: bool,
+    retry_failed: bool,
+    accept_changed_plugins: bool,
 ) -> None:
     """Run (or resume) STUDY_FILE into --out: runs.jsonl, manifest.json, runs.parquet."""
     from desmrta.cli.plugin_warnings import loaded_registries
@@ -46,10 +54,15 @@ def run(
         scheduler=scheduler,
         runs=runs,
         force=force,
+        retry_failed=retry_failed,
+        accept_changed_plugins=accept_changed_plugins,
     )
+    for change in result.plugin_changes:
+        click.echo(f"warning: resumed although {change} (recorded in the manifest)", err=True)
+    retried = f" ({result.retried} of them retried)" if result.retried else ""
     click.echo(
-        f"{result.planned} runs planned: {result.ran} run now, {result.skipped} already in "
-        f"the journal, {len(result.failed)} failed; results in {result.out}",
+        f"{result.planned} runs planned: {result.ran} run now{retried}, {result.skipped} "
+        f"already in the journal, {len(result.failed)} failed; results in {result.out}",
         err=True,
     )
     if result.failed:

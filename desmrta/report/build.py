@@ -15,7 +15,7 @@ from typing import Any
 from desmrta.errors import UserError
 from desmrta.report import figures
 from desmrta.report.stats import METRICS, Comparison, TableRow, code, paired, table
-from desmrta.study.journal import MANIFEST, read_rows
+from desmrta.study.journal import MANIFEST, latest_rows, plugin_text, read_rows
 
 
 def build_report(study_dir: str | Path, out: str | Path | None = None) -> Path:
@@ -29,7 +29,8 @@ def build_report(study_dir: str | Path, out: str | Path | None = None) -> Path:
         manifest = json.loads((src / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise UserError(f"unreadable manifest: {exc}", file=src / MANIFEST) from None
-    rows, _ = read_rows(src / "runs.jsonl")
+    # a retried run's earlier failed rows are history, not results
+    rows = latest_rows(read_rows(src / "runs.jsonl")[0])
     if not rows:
         raise UserError("the study's journal has no finished runs yet", file=src / "runs.jsonl")
     dest = Path(out) if out is not None else src / "report"
@@ -242,6 +243,7 @@ def _html(
     e = html.escape
     failed = [r for r in rows if r.get("status") != "ok"]
     seeds = sorted({int(r["seed"]) for r in rows if r.get("seed") is not None})
+    plugins = manifest.get("plugins") or {}
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>desmrta report: {e(str(manifest.get('study_name')))}</title>",
@@ -254,7 +256,7 @@ def _html(
         f"<code>{e(str(manifest.get('study_hash')))}</code></li>",
         f"<li>desmrta {e(str(manifest.get('desmrta_version')))}, Python "
         f"{e(str(manifest.get('python')))}, numpy {e(str(manifest.get('numpy')))}; plugins: "
-        + e(", ".join(f"{k} ({v})" for k, v in sorted((manifest.get("plugins") or {}).items())))
+        + e(", ".join(f"{k} ({plugin_text(v)})" for k, v in sorted(plugins.items())))
         + "</li>",
         f"<li>root seed {e(str(manifest.get('root_seed')))}; {manifest.get('runs_per_cell')} "
         f"runs per cell; run seeds {e(', '.join(str(s) for s in seeds[:12]))}"

@@ -1,7 +1,9 @@
 """The study journal: ``runs.jsonl`` (append-only, one row per finished run) and its manifest.
 
 Rows are written and flushed as runs end. A torn last line (the process died mid-write)
-is discarded on resume and its run redone, so no run is lost or counted twice.
+is discarded on resume and its run redone, so no run is lost or counted twice. A failed
+run that ``--retry-failed`` runs again gets a second row, appended: the last row of a run
+id is its result (:func:`latest_rows`), the earlier ones its history.
 """
 
 from __future__ import annotations
@@ -41,6 +43,26 @@ def read_rows(path: Path) -> tuple[list[dict[str, Any]], int]:
     return rows, good
 
 
+def latest_rows(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per run id, its last (a retried run's earlier failures dropped), in the
+    order those last rows were written."""
+    last: dict[str, int] = {}
+    listed = list(rows)
+    for i, r in enumerate(listed):
+        last[r["run_id"]] = i
+    return [listed[i] for i in sorted(last.values())]
+
+
+def plugin_text(value: Any) -> str:
+    """A manifest's ``plugins`` value as text: ``desmrta 0.1.0, source 1a2b3c4d5e6f``
+    (manifests from before source hashes hold the ``"desmrta 0.1.0"`` string itself)."""
+    if not isinstance(value, dict):
+        return str(value)
+    text = f"{value.get('distribution', '?')} {value.get('version', '')}".strip()
+    digest = value.get("source_sha256")
+    return f"{text}, source {digest[:12]}" if digest else text
+
+
 class Journal:
     """Appends rows to ``runs.jsonl``, truncating a torn tail first."""
 
@@ -55,6 +77,10 @@ class Journal:
 
     def done_ids(self) -> set[str]:
         return {r["run_id"] for r in self.rows}
+
+    def failed_ids(self) -> set[str]:
+        """Run ids whose last row failed (what ``--retry-failed`` runs again)."""
+        return {r["run_id"] for r in latest_rows(self.rows) if r.get("status") != "ok"}
 
     def append(self, row: dict[str, Any]) -> None:
         self._fh.write(json.dumps(row, separators=(",", ":")) + "\n")

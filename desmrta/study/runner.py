@@ -21,12 +21,20 @@ import numpy as np
 from desmrta import __version__
 from desmrta.api import prepare
 from desmrta.context import build_context
-from desmrta.errors import UserError
-from desmrta.plugins import default_registries
+from desmrta.errors import SpecError, UserError
+from desmrta.plugins import default_registries, source_hash
 from desmrta.scenario import read_toml
-from desmrta.study.journal import JOURNAL, MANIFEST, Journal, write_json_atomic, write_lines_atomic
+from desmrta.study.journal import (
+    JOURNAL,
+    MANIFEST,
+    Journal,
+    latest_rows,
+    plugin_text,
+    write_json_atomic,
+    write_lines_atomic,
+)
 from desmrta.study.progress import Progress
-from desmrta.study.spec import RunTask, Study, load_study
+from desmrta.study.spec import RunTask, Study, grid_scope, load_study
 from desmrta.study.worker import execute
 
 
@@ -37,6 +45,9 @@ class StudyResult:
     skipped: int
     failed: list[dict[str, Any]]
     out: Path
+    retried: int = 0
+    #: one phrase per plugin that changed since the journal began (accepted to get here)
+    plugin_changes: tuple[str, ...] = ()
 
 
 def run_study(
@@ -48,9 +59,17 @@ def run_study(
     scheduler: str | None = None,
     runs: int | None = None,
     force: bool = False,
+    retry_failed: bool = False,
+    accept_changed_plugins: bool = False,
     progress: bool = True,
 ) -> StudyResult:
     """Run (or resume) a study into ``out``.
+
+    Args:
+        retry_failed: also run again the runs whose last journal row failed (their new
+            rows are appended; the old ones stay, superseded).
+        accept_changed_plugins: resume even though a plugin the journal began with changed
+            (version or source files); the change is recorded in the manifest.
 
     Returns:
         What was planned, run and skipped, and every failed run in the journal (from
@@ -71,7 +90,7 @@ def run_study(
         raise UserError(f"expected an integer ≥ 1, found {n_jobs}", field="--jobs")
     names = _check_and_warm(study, regs)
     manifest = _manifest(study, regs, runs)
-    mode = _check_resume(out_dir, manifest, force)
+    mode, plugin_changes = _check_resume(out_dir, manifest, force, accept_changed_plugins)
     session = ex.open(jobs=n_jobs, scheduler=scheduler)
     # from here on out_dir is ours: --force only clears it once the executor is up
     started = _now()
@@ -84,7 +103,8 @@ def run_study(
             write_json_atomic(out_dir / MANIFEST, manifest)
         journal = Journal(out_dir)
         try:
-            done = journal.done_ids()
+            retry = journal.failed_ids() if retry_failed else set()
+            done = journal.done_ids() - retry
             todo = [t for t in study.tasks if t.run_id not in done]
             bar = (
                 Progress(len(study.tasks), done=len(study.tasks) - len(todo)) if progress else None
@@ -109,20 +129,34 @@ def run_study(
         session.close()
     final = dict(read_manifest(out_dir) or manifest)
     final["ended"] = _now()
-    final["sessions"] = [
-        *final.get("sessions", []),
-        {
-            "started": started,
-            "ended": final["ended"],
-            "executor": executor,
-            "jobs": n_jobs,
-            "ran": len(todo),
-        },
-    ]
+    this: dict[str, Any] = {
+        "started": started,
+        "ended": final["ended"],
+        "executor": executor,
+        "jobs": n_jobs,
+        "ran": len(todo),
+    }
+    if retry:
+        this["retried"] = len(retry)
+    if plugin_changes:
+        # the journal now mixes rows of two plugin states: say so, and compare later
+        # sessions with the state this one ran
+        this["plugins_changed"] = list(plugin_changes)
+        final["plugins"] = manifest["plugins"]
+    final["sessions"] = [*final.get("sessions", []), this]
     write_json_atomic(out_dir / MANIFEST, final)
-    _write_parquet(out_dir, journal.rows)
-    failed = [r for r in journal.rows if r.get("status") != "ok"]
-    return StudyResult(len(study.tasks), len(todo), len(study.tasks) - len(todo), failed, out_dir)
+    rows = latest_rows(journal.rows)
+    _write_parquet(out_dir, rows)
+    failed = [r for r in rows if r.get("status") != "ok"]
+    return StudyResult(
+        len(study.tasks),
+        len(todo),
+        len(study.tasks) - len(todo),
+        failed,
+        out_dir,
+        retried=len(retry),
+        plugin_changes=plugin_changes,
+    )
 
 
 def _row_of(
@@ -164,6 +198,7 @@ def _check_and_warm(study: Study, regs: Any) -> dict[str, str]:
     for attr, registry in (("strategies", regs.strategies), ("perceptions", regs.perception)):
         for i, name in enumerate(getattr(study.spec, attr)):
             registry.get(name, file=str(study.file), field=f"{attr}[{i}]")
+    _check_grid_scopes(study, regs)
     seen: set[tuple[Any, ...]] = set()
     names: dict[str, str] = {}
     for t in study.tasks:
@@ -187,6 +222,30 @@ def _check_and_warm(study: Study, regs: Any) -> dict[str, str]:
     return names
 
 
+def _check_grid_scopes(study: Study, regs: Any) -> None:
+    """Refuse a grid key ``params.NAME…`` for a strategy or perception model NAME the study
+    does not run: it would multiply every cell by values nothing reads."""
+    spec = study.spec
+    for key in sorted(spec.grid):
+        parts = key.split(".")
+        if len(parts) < 2 or parts[0] != "params" or grid_scope(spec, key) is not None:
+            continue
+        for kind, registry, axis in (
+            ("strategy", regs.strategies, spec.strategies),
+            ("perception model", regs.perception, spec.perceptions),
+        ):
+            if parts[1] in registry:
+                raise SpecError(
+                    file=study.file,
+                    field=f"grid.{key}",
+                    expected="a parameter of a plugin the study's runs use",
+                    found=key,
+                    hint=f"{parts[1]!r} is a {kind} this study does not run (it runs "
+                    + ", ".join(repr(n) for n in axis)
+                    + "): every cell would repeat each value with no effect",
+                )
+
+
 def _manifest(study: Study, regs: Any, runs: int | None) -> dict[str, Any]:
     return {
         "study_file": str(study.file),
@@ -198,7 +257,14 @@ def _manifest(study: Study, regs: Any, runs: int | None) -> dict[str, Any]:
         "runs_override": runs,
         "planned_runs": len(study.tasks),
         "desmrta_version": __version__,
-        "plugins": {p.plugin: f"{p.distribution} {p.version}".strip() for p in regs.plugins},
+        "plugins": {
+            p.plugin: {
+                "distribution": p.distribution,
+                "version": p.version,
+                "source_sha256": source_hash(regs.objects.get(p.plugin)),
+            }
+            for p in regs.plugins
+        },
         "python": platform.python_version(),
         "numpy": np.__version__,
         "started": _now(),
@@ -218,32 +284,46 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def _check_resume(out_dir: Path, manifest: dict[str, Any], force: bool) -> str:
+def _check_resume(
+    out_dir: Path, manifest: dict[str, Any], force: bool, accept_changed_plugins: bool
+) -> tuple[str, tuple[str, ...]]:
     """What to do with ``out_dir``: ``"new"``, ``"resume"`` its journal, or ``"restart"``
-    (``--force``: clear the old study's files, once the executor is up). Refuses a folder
-    that holds a different study, or other files, without ``--force``; writes nothing."""
+    (``--force``: clear the old study's files, once the executor is up), and the plugin
+    changes a resume accepts. Refuses a folder that holds a different study, or other
+    files, without ``--force``, and a changed plugin without ``--accept-changed-plugins``;
+    writes nothing."""
     old = read_manifest(out_dir) if out_dir.exists() else None
     if old is None:
         if out_dir.exists() and any(out_dir.iterdir()):
             if force:
-                return "restart"
+                return "restart", ()
             raise UserError(
                 "the folder is not empty and holds no study manifest; choose an empty or new "
                 "folder (or --force to start over in it)",
                 file=out_dir,
             )
-        return "new"
+        return "new", ()
     changes = _differences(old, manifest)
-    if not changes:
-        return "resume"
-    if force:
-        return "restart"
-    raise UserError(
-        "the study changed since its journal began ("
-        + "; ".join(changes)
-        + "); use a new --out folder, or --force to start over in this one",
-        file=out_dir,
-    )
+    plugins = _plugin_changes(old, manifest)
+    if force and (changes or plugins):
+        return "restart", ()
+    if changes:
+        raise UserError(
+            "the study changed since its journal began ("
+            + "; ".join(changes + plugins)
+            + "); use a new --out folder, or --force to start over in this one",
+            file=out_dir,
+        )
+    if plugins and not accept_changed_plugins:
+        raise UserError(
+            "plugins changed since the journal began ("
+            + "; ".join(plugins)
+            + "): its finished runs ran the old code. Use a new --out folder, --force to "
+            "start over, or --accept-changed-plugins to keep them and go on (the change is "
+            "recorded in the manifest)",
+            file=out_dir,
+        )
+    return "resume", tuple(plugins)
 
 
 def _clear(out_dir: Path) -> None:
@@ -266,15 +346,35 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     # a journal mixing results of two versions would not be one study's results
     if old.get("desmrta_version") != new.get("desmrta_version"):
         out.append(f"desmrta version {old.get('desmrta_version')} → {new.get('desmrta_version')}")
-    # a plugin installed since cannot have changed a run; one changed or gone can have
-    a, b = old.get("plugins") or {}, new.get("plugins") or {}
-    plugins = sorted(k for k in a if a[k] != b.get(k))
-    if plugins:
-        out.append(
-            "plugins changed: "
-            + ", ".join(f"{k} {a[k]} → {b.get(k, 'not installed')}" for k in plugins)
-        )
     return out
+
+
+def _plugin_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """A phrase per plugin the journal began with that is now another version, has other
+    source files, or is gone. A plugin installed since cannot have changed a run."""
+    a, b = old.get("plugins") or {}, new.get("plugins") or {}
+    out = []
+    for name in sorted(a):
+        before, now = a[name], b.get(name)
+        if now is None:
+            out.append(f"plugin {name}: {plugin_text(before)} → not installed")
+        elif _plugin_changed(before, now):
+            out.append(f"plugin {name}: {plugin_text(before)} → {plugin_text(now)}")
+    return out
+
+
+def _plugin_changed(before: Any, now: Any) -> bool:
+    """Whether a plugin's code differs: its ``dist version``, and its source hash when both
+    manifests have one (one from before source hashes compares by version alone)."""
+    (a, ha), (b, hb) = _plugin_state(before), _plugin_state(now)
+    return a != b or (ha is not None and hb is not None and ha != hb)
+
+
+def _plugin_state(value: Any) -> tuple[str, str | None]:
+    if isinstance(value, dict):
+        label = f"{value.get('distribution', '')} {value.get('version', '')}".strip()
+        return label, value.get("source_sha256")
+    return str(value), None
 
 
 def _write_parquet(out_dir: Path, rows: list[dict[str, Any]]) -> None:

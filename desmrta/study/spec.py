@@ -88,9 +88,36 @@ def load_study(path: str | Path, *, runs: int | None = None) -> Study:
     return Study(spec, file, digest, tuple(_expand(spec, file)))
 
 
+def grid_scope(spec: StudySpec, key: str, file: Path | None = None) -> tuple[str, str] | None:
+    """The plugin a grid key is scoped to: ``("strategy", NAME)`` or ``("perception", NAME)``
+    for a key ``params.NAME…`` whose NAME is one of the study's strategies (perception
+    models), else ``None`` (the key multiplies every cell).
+
+    The rule reads only the study file, so a cell's id never depends on what is installed.
+
+    Raises:
+        SpecError: NAME is both one of the study's strategies and one of its perceptions.
+    """
+    parts = key.split(".")
+    if len(parts) < 2 or parts[0] != "params":
+        return None
+    name = parts[1]
+    axes = (("strategy", spec.strategies), ("perception", spec.perceptions))
+    hits = [axis for axis, names in axes if name in names]
+    if len(hits) > 1:
+        raise SpecError(
+            file=file,
+            field=f"grid.{key}",
+            expected="a parameter of one strategy or one perception model",
+            found=key,
+            hint=f"{name!r} is both a strategy and a perception model of this study",
+        )
+    return (hits[0], name) if hits else None
+
+
 def _expand(spec: StudySpec, file: Path) -> list[RunTask]:
     keys = sorted(spec.grid)
-    combos = list(itertools.product(*(spec.grid[k] for k in keys))) if keys else [()]
+    scopes = {k: grid_scope(spec, k, file) for k in keys}
     root = np.random.SeedSequence(spec.seed)
     # run r of every cell shares its seed: common random numbers make codes paired
     seeds = [int(s.generate_state(1, dtype=np.uint32)[0]) for s in root.spawn(spec.runs)]
@@ -100,8 +127,15 @@ def _expand(spec: StudySpec, file: Path) -> list[RunTask]:
         scen_path = _resolve(scenario, file)
         for strategy in spec.strategies:
             for perception in spec.perceptions:
+                # a key scoped to another strategy (perception) would run identical cells
+                mine = [
+                    k
+                    for k in keys
+                    if scopes[k] in (None, ("strategy", strategy), ("perception", perception))
+                ]
+                combos = list(itertools.product(*(spec.grid[k] for k in mine)))
                 for combo in combos:
-                    params = dict(zip(keys, combo, strict=True))
+                    params = dict(zip(mine, combo, strict=True))
                     overrides = tuple(spec.set) + tuple(
                         f"{k}={_toml_value(v)}" for k, v in params.items()
                     )
