@@ -361,6 +361,39 @@ def test_only_codes_that_differ_in_one_factor_are_compared() -> None:
     assert len(paired(rows)) == 4 * len(METRICS)
 
 
+def test_a_cell_without_a_scoped_grid_key_is_compared_with_each_of_its_values() -> None:
+    # params.arbr.gamma_min scoped to arbr: N cells have no gamma, A cells one each
+    rows = []
+    for r in range(3):
+        for p in ("global", "conic"):
+            rows.append(row("non-adaptive", p, r, metrics(10.0 + r), params={"loss": 0.1}))
+            for g in (1.0, 2.0):
+                arbr = {"loss": 0.1, "params.arbr.gamma_min": g}
+                rows.append(row("arbr", p, r, metrics(10.0 + r + g), params=arbr))
+        # another loss value is another configuration: never compared with loss 0.1
+        rows.append(row("arbr", "global", r, metrics(0.0), params={"loss": 0.2, "g": 1}))
+    got = sorted({(c.params, c.a, c.b) for c in paired(rows)})
+    assert got == [
+        ("loss=0.1", "NG", "NL"),
+        ("loss=0.1,params.arbr.gamma_min=1.0", "AG", "AL"),
+        ("loss=0.1,params.arbr.gamma_min=1.0", "NG", "AG"),
+        ("loss=0.1,params.arbr.gamma_min=1.0", "NL", "AL"),
+        ("loss=0.1,params.arbr.gamma_min=2.0", "AG", "AL"),
+        ("loss=0.1,params.arbr.gamma_min=2.0", "NG", "AG"),
+        ("loss=0.1,params.arbr.gamma_min=2.0", "NL", "AL"),
+    ]
+    ng_ag = [c for c in paired(rows) if (c.a, c.b, c.metric) == ("NG", "AG", "M1")]
+    assert [c.mean_diff for c in ng_ag] == [1.0, 2.0]  # each gamma against the same N runs
+
+
+def test_grid_values_that_are_tables_pair_like_any_other() -> None:
+    latency = {"faults.latency": {"kind": "fixed", "value": 0.1}}
+    rows = [row(s, "global", r, metrics(r + (s == "arbr")), params=latency) for r in range(3)
+            for s in ("non-adaptive", "arbr")]  # fmt: skip
+    [c] = [c for c in paired(rows) if c.metric == "M1"]
+    assert (c.a, c.b, c.mean_diff) == ("NG", "AG", 1.0)
+
+
 # --- timelines ----------------------------------------------------------------------------
 
 

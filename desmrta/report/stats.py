@@ -112,20 +112,40 @@ def paired(
     rows: Iterable[Mapping[str, Any]], *, seed: int = 0, boot: int = 2000
 ) -> list[Comparison]:
     """B − A per metric for every pair of strategies (same perception) and of perception
-    models (same strategy) within a scenario, paired by run number."""
-    by: dict[tuple[str, str], dict[tuple[str, str], dict[int, Mapping[str, Any]]]] = defaultdict(
+    models (same strategy) within a scenario and grid values, paired by run number.
+
+    A cell without a grid key another cell has (the key is scoped to that cell's strategy
+    or perception: ``params.arbr.gamma_min`` in no non-adaptive cell) is compared with
+    every cell whose other grid values match: non-adaptive once against each Γ_min of
+    arbr. With an unscoped grid every cell has every key, and this is plain equality.
+    """
+    cells: dict[tuple[str, str], dict[tuple[str, str], dict[int, Mapping[str, Any]]]] = defaultdict(
         lambda: defaultdict(dict)
     )
+    values: dict[str, dict[str, Any]] = {}
     for r in rows:
         if r.get("status") != "ok":
             continue
         scen, strat, perc, params = cell_key(r)
-        by[(scen, params)][(strat, perc)][int(r["run"])] = r
+        cells[(scen, params)][(strat, perc)][int(r["run"])] = r
+        values[params] = dict(r.get("params") or {})
     rng = np.random.default_rng(seed)
     out: list[Comparison] = []
-    for (scen, params), cells in sorted(by.items()):
-        for ka, kb in _pairs(sorted(cells, key=_baseline_first)):
-            ra, rb = cells[ka], cells[kb]
+    for scen, params in sorted(cells):
+        grid = values[params]
+        # this group's own cells, and those of a grid without some of its keys
+        group = {
+            k: runs
+            for (sc, p), by_code in cells.items()
+            if sc == scen and values[p].items() <= grid.items()
+            for k, runs in by_code.items()
+            if p == params or k not in cells[(scen, params)]
+        }
+        own = cells[(scen, params)]
+        for ka, kb in _pairs(sorted(group, key=_baseline_first)):
+            if ka not in own and kb not in own:
+                continue  # compared in their own group
+            ra, rb = group[ka], group[kb]
             common = sorted(set(ra) & set(rb))
             for m in METRICS:
                 da = [(ra[i]["metrics"].get(m), rb[i]["metrics"].get(m)) for i in common]
