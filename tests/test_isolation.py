@@ -252,3 +252,33 @@ def test_a_strategy_that_raises_is_journaled_as_an_error_naming_the_plugin(
     assert last.startswith(
         f"desmrta.errors.PluginError: strategy 'raises' ({ENV_DIST}) raised in on_planning_step"
     ), last
+
+
+def test_a_module_that_registers_nothing_is_listed_and_warned_about(tmp_path: Path) -> None:
+    # a real process: what a user who forgot @desmrta.hookimpl sees
+    (tmp_path / "iso_forgot.py").write_text(
+        "def desmrta_register_strategies(registry):\n    pass\n", encoding="utf-8"
+    )
+    env = dict(os.environ, DESMRTA_PLUGINS="iso_forgot", PYTHONPATH=str(tmp_path))
+    reason = (
+        "registers nothing: desmrta_register_strategies is not decorated with @desmrta.hookimpl"
+    )
+
+    def desmrta(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "desmrta", *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=120,
+            check=False,
+        )
+
+    listing = desmrta("plugins")
+    assert f"FAILED iso_forgot ({ENV_DIST}): {reason}" in listing.stdout.splitlines()
+    run = desmrta("run", str(R1), "--strategy", "greedy", "--json")
+    assert run.returncode == 0, run.stderr
+    assert run.stderr.splitlines() == [
+        f"warning: plugin {ENV_DIST} (iso_forgot) failed: {reason} (see `desmrta plugins`)"
+    ]
+    assert json.loads(run.stdout)["strategy"] == "greedy"
