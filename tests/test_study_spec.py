@@ -117,12 +117,10 @@ def test_a_grid_key_of_a_perception_models_params_multiplies_only_its_cells(
 
 def test_shipped_studies_keep_their_run_ids() -> None:
     # the ids (hashes of each cell's configuration) the journals of these studies were
-    # written with before grid keys could be scoped; paper-gamma-min and arbr-gamma-min
-    # run arbr alone, so their scoped key applies to every cell as before
+    # written with before grid keys could be scoped (the Γ_min studies that were pinned here
+    # too, arbr alone with a scoped key, are replaced by studies/sensitivity/)
     expected = {
         "paper.toml": "a4df846bc2ddd09c",
-        "paper-gamma-min.toml": "14b8d59bbd59daa9",
-        "arbr-gamma-min.toml": "dd02e9a6cce6f850",
         "reliability-loss.toml": "e5803aee24b153a6",
     }
     for name, digest in expected.items():

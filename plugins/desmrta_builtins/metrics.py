@@ -9,12 +9,11 @@ metrics over every sample at which the robot holds a task, moving or not.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray, MetricInputs
+from desmrta.interfaces import BoolArray, FloatArray, Metric, MetricInputs
 from desmrta.registry import Registry
 from desmrta.social import costmap_values
 
@@ -79,7 +78,7 @@ def _social(inputs: MetricInputs, mask: BoolArray) -> tuple[float, int, float | 
 
 
 @hookimpl
-def desmrta_register_metrics(registry: Registry[Any]) -> None:
+def desmrta_register_metrics(registry: Registry[Metric]) -> None:
     registry.register(
         "paper",
         PaperMetrics(),

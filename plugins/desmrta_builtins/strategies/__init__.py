@@ -3,9 +3,8 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from desmrta import hookimpl
+from desmrta.interfaces import StrategyFactory
 from desmrta.registry import Registry
 from desmrta_builtins.strategies.arbr import ARBR
 from desmrta_builtins.strategies.greedy import Greedy
@@ -14,7 +13,7 @@ from desmrta_builtins.strategies.reauction import EventOnly, Periodic
 
 
 @hookimpl
-def desmrta_register_strategies(registry: Registry[Any]) -> None:
+def desmrta_register_strategies(registry: Registry[StrategyFactory]) -> None:
     registry.register(
         "greedy",
         Greedy(),
