@@ -929,3 +929,76 @@ def test_a_task_bought_into_a_full_plan_stays_in_it() -> None:
     team.deliver([confirm])
     assert m2.plan == ["t1"]
     assert m2.contracted == {"t1"}
+
+
+# -- ARBR on the market --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("r2_to_t1", "asks"), [(3.95, True), (4.0, False), (4.05, False)])
+def test_a_rebid_goes_to_the_cheapest_robot_without_the_trade_margin(
+    r2_to_t1: float, asks: bool
+) -> None:
+    """Eq. 8's r_j = argmin_r(c): a robot cheaper than the holder by less than the 0.1 m
+    margin of unsolicited trades still answers a rebid; an equal or dearer one does not."""
+    team = _team()
+    _r1_holds_t1(team)  # r1's cost 4 m
+    team.move("r2", (4.0 + r2_to_t1, 0.0))
+    m1, a1 = team["r1"]
+    team.now = 1.0
+    m1.rebid(a1, "t1")
+    team.pump("rebid")
+    assert bool(team.take("request")) is asks
+
+
+def _arbr_on(team: Team, robot_id: str) -> Any:
+    from desmrta_builtins.strategies.arbr import ARBRParams, ARBRRobot
+
+    robot = ARBRRobot(robot_id, ARBRParams())
+    team.markets[robot_id] = robot.market
+    return robot
+
+
+def test_a_waiting_arbr_robot_re_advertises_its_cost() -> None:
+    """Eq. 8 needs the team to see the waiting robot's cost: its plan goes out every step."""
+    from desmrta_builtins.strategies.arbr import RiskHistory, Windows
+
+    team = _team()
+    robot = _arbr_on(team, "r1")
+    m1, a1 = team["r1"]
+    m1.replan(a1, "start")
+    team.pump()
+    history = robot.history["t1"] = RiskHistory(Windows(1, 1, 3))
+    for g in (0.0, 2.0, 4.0):  # rising, below Γ_min: no new firing
+        history.add(g)
+    robot.waiting_for = "t1"
+    team.take()
+    team.now = 1.0
+    robot.step(a1, 2, m1.evaluate(a1))
+    assert robot.waiting_for == "t1"  # still rising: it keeps waiting
+    plans = team.take("plan")
+    assert plans and all(p.payload["costs"]["t1"] == pytest.approx(4.0) for p in plans)
+
+
+@pytest.mark.parametrize(("reading", "queued_is_assigned"), [("active", False), ("plan", True)])
+def test_arbr_assignment_reading(reading: str, queued_is_assigned: bool) -> None:
+    """s_tᵢ: the active task only (§III-D.3's prose) or every task of the plan (eq. 5)."""
+    from dataclasses import replace
+
+    from desmrta_builtins.strategies.arbr import ARBRParams, RiskHistory, Windows
+
+    team = Team({"t1": (4.0, 0.0), "t2": (8.0, 0.0)})
+    team.add("r1", (0.0, 0.0))
+    robot = _arbr_on(team, "r1")
+    robot.p = replace(ARBRParams(), assignment=reading)
+    m1, a1 = team["r1"]
+    m1.replan(a1, "start")
+    assert m1.plan == ["t1", "t2"]
+    ev = m1.evaluate(a1)
+    for t in ("t1", "t2"):
+        robot.history[t] = RiskHistory(Windows(1, 1, 2))
+        robot.history[t].add(0.0)
+        robot.bids[t] = (0.0, 0.0)
+    active = robot._trigger_inputs("t1", 1.0, ev, {})
+    queued = robot._trigger_inputs("t2", 1.0, ev, {})
+    assert active is not None and active[0].is_active
+    assert queued is not None and queued[0].is_active is queued_is_assigned
