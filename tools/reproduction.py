@@ -378,8 +378,13 @@ def sensitivity(base: list[dict[str, Any]], folders: list[Path]) -> str:
     ]
     default = cells(base)
     lines.append(_sens_row("(defaults)", "", default, ""))
-    for folder in folders:
-        rows = load(folder)
+    studies = [load(folder) for folder in folders]
+    runs = {r["run"] for rows in studies for r in rows}
+    if runs and len(runs) < len({r["run"] for r in base}):
+        # the same runs as the varied cells: a like-for-like baseline
+        same = cells([r for r in base if r["run"] in runs])
+        lines.append(_sens_row(f"(defaults, runs {min(runs)}–{max(runs)})", "", same, ""))
+    for rows in studies:
         varied = cells(rows)
         has_na = any(r["strategy"] == "non-adaptive" for r in rows)
         merged = (
