@@ -32,7 +32,13 @@ class FMMParams:
     descent_step_m: float = spec_field(0.05, gt=0.0, doc="gradient-descent step of path extraction")
     path_cache_size: int = spec_field(4096, ge=0, doc="paths kept per run, keyed by start cell")
     adaptive_step: bool = spec_field(
-        True, doc="longer descent steps (up to the waypoint spacing) far from walls"
+        True, doc="longer descent steps (up to max_step_m) far from walls"
+    )
+    max_step_m: float = spec_field(
+        0.25,
+        gt=0.0,
+        doc="longest descent step far from walls (the field is a cone there: a straight "
+        "line); the waypoints are then sampled along the descent at the waypoint spacing",
     )
     join_trails: bool = spec_field(
         True, doc="a descent that meets an earlier one to the same goal follows it"
@@ -84,7 +90,10 @@ class FMMNavigator:
                 self.field(goal),
                 start,
                 self.params.descent_step_m,
-                max_step_m=self.nav.spacing_m if self.params.adaptive_step else None,
+                # the descent's own step is decoupled from the waypoint spacing: long
+                # steps in open space cost nothing in geometry and five times fewer field
+                # samples than steps of the grid's 0.05 m
+                max_step_m=self.params.max_step_m if self.params.adaptive_step else None,
                 trails=trails,
             )
             cached = resample(poly, self.nav.spacing_m)
