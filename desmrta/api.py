@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -12,6 +10,7 @@ from typing import Any
 from desmrta.context import build_context
 from desmrta.errors import UserError
 from desmrta.kernel import RunOutcome, simulate
+from desmrta.outputs import write_atomic
 from desmrta.overrides import apply_overrides
 from desmrta.plugins import Registries, default_registries
 from desmrta.scenario import Scenario, load_scenario, read_toml
@@ -95,19 +94,8 @@ def write_outputs(
         raise UserError("expected a folder for --out, found a file", file=out)
     out.mkdir(parents=True, exist_ok=True)
     record = {**outcome.record, **(extra or {})}
-    _atomic_write(out / "run.json", json.dumps(record, indent=2) + "\n")
-    _atomic_write(out / "trace.jsonl", "".join(json.dumps(e) + "\n" for e in outcome.trace))
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(out / "run.json", json.dumps(record, indent=2) + "\n")
+    write_atomic(out / "trace.jsonl", "".join(json.dumps(e) + "\n" for e in outcome.trace))
 
 
 def dumps_record(record: Any) -> str:

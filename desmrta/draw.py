@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from desmrta.errors import UserError
+from desmrta.outputs import atomic_path
 from desmrta.world import World
 
 ROLE_COLOURS = {"dock": "tab:blue", "task": "tab:red", "waypoint": "tab:green"}
@@ -75,11 +74,10 @@ def draw_world(world: World, png: Path) -> None:
     png = Path(png)
     if not png.parent.exists():
         raise UserError("the folder does not exist", file=png.parent, field="--png")
-    fd, tmp = tempfile.mkstemp(dir=png.parent, suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=130, bbox_inches="tight")
-        os.replace(tmp, png)
+        with atomic_path(png) as tmp:
+            fig.savefig(tmp, dpi=130, bbox_inches="tight")
+    except OSError as exc:
+        raise UserError(f"cannot write: {exc.strerror or exc}", file=png, field="--png") from None
     finally:
         plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)

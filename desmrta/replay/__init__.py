@@ -7,12 +7,11 @@ output is written to a temporary file next to it and renamed: nothing is half-wr
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from desmrta.errors import UserError
+from desmrta.outputs import atomic_path
 from desmrta.plugins import Registries, default_registries
 from desmrta.replay.record import RunFiles, read_run
 from desmrta.replay.scene import Scene, resolve_scene
@@ -132,29 +131,17 @@ def _window(run: RunFiles, from_s: float | None, to_s: float | None) -> tuple[fl
 def _render_atomically(
     out: Path, kind: str, run: RunFiles, scene: Scene, tl: Timeline, layout: Layout, fps: int
 ) -> None:
-    # the writers choose the format from the file name, so the temporary file keeps its suffix
+    # the writers choose the format from the file name, which atomic_path keeps
     try:
-        fd, name = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    except OSError as exc:
-        raise UserError(f"cannot write here: {exc.strerror or exc}", file=out) from None
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        if kind == "html":
-            from desmrta.replay.page import page_data, render_page
+        with atomic_path(out) as tmp:
+            if kind == "html":
+                from desmrta.replay.page import page_data, render_page
 
-            text = render_page(page_data(run, scene, tl, layout, fps, scene.notes))
-            tmp.write_text(text, encoding="utf-8")
-        else:
-            from desmrta.replay.movie import write_movie
+                text = render_page(page_data(run, scene, tl, layout, fps, scene.notes))
+                tmp.write_text(text, encoding="utf-8")
+            else:
+                from desmrta.replay.movie import write_movie
 
-            write_movie(tmp, kind, run, scene, tl, layout, fps)
-        # mkstemp makes the file private; the output gets the mode a plain open() would give
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o666 & ~umask)
-        os.replace(tmp, out)
+                write_movie(tmp, kind, run, scene, tl, layout, fps)
     except OSError as exc:
         raise UserError(f"cannot write: {exc.strerror or exc}", file=out) from None
-    finally:
-        tmp.unlink(missing_ok=True)

@@ -22,6 +22,7 @@ from desmrta import __version__
 from desmrta.api import prepare
 from desmrta.context import build_context
 from desmrta.errors import UserError
+from desmrta.outputs import atomic_path
 from desmrta.plugins import default_registries
 from desmrta.scenario import read_toml
 from desmrta.study.journal import JOURNAL, MANIFEST, Journal, write_json_atomic, write_lines_atomic
@@ -300,9 +301,8 @@ def _write_parquet(out_dir: Path, rows: list[dict[str, Any]]) -> None:
     keys = sorted({k for f in flat for k in f})
     # column by column, so a column's type comes from all its values (None in error rows)
     table = pa.Table.from_pydict({k: [f.get(k) for f in flat] for k in keys})
-    tmp = out_dir / ".runs.parquet.tmp"
-    pq.write_table(table, tmp)
-    tmp.replace(out_dir / "runs.parquet")
+    with atomic_path(out_dir / "runs.parquet") as tmp:
+        pq.write_table(table, tmp)
 
 
 def _now() -> str:
