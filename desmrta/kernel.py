@@ -21,7 +21,7 @@ from desmrta.invariants import Monitor, monitor_process, watch
 from desmrta.invariants import report as invariants_report
 from desmrta.mission import Mission, TaskState, Trace
 from desmrta.robot import Robot, motion_process
-from desmrta.tracking import Tracker
+from desmrta.tracking import make_tracker
 
 #: how far from a task's location the end of a path may be (the navigator snaps goals to the
 #: nearest navigable cell centre, at most five cells away)
@@ -136,7 +136,7 @@ def simulate(ctx: RunContext) -> RunOutcome:
         )
         run.robots.append(robot)
     for i, robot in enumerate(run.robots):
-        tracker = Tracker(spec.tracking)
+        tracker = make_tracker(spec.tracking)
         agent = RobotAgent(run, robot, ctx.streams.get(f"strategy/{robot.id}"), tracker)
         run.agents.append(agent)
         run.strategies.append(ctx.strategy.create(ctx.strategy_params, robot.id))

@@ -24,7 +24,7 @@ import numpy as np
 from desmrta.errors import UserError
 from desmrta.interfaces import FloatArray, Trajectory
 from desmrta.spec import TrackingSpec
-from desmrta.tracking import Tracker
+from desmrta.tracking import make_tracker
 
 # windows per Tracker: adding a track copies the state arrays, so one tracker for
 # thousands of windows would be quadratic
@@ -156,7 +156,7 @@ def _track_and_predict(
     obs: FloatArray, predict: int, step: float, spec: TrackingSpec
 ) -> FloatArray:
     """Feed each window's observations to one tracker (a track per window); predict on."""
-    tracker = Tracker(spec)
+    tracker = make_tracker(spec)
     ids = [f"w{k}" for k in range(len(obs))]
     for j in range(obs.shape[1]):
         tracker.update(j * step, ids, obs[:, j])

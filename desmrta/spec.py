@@ -117,6 +117,11 @@ class TrackingSpec:
         "wanders by about √q ≈ 0.3 m/s per second",
     )
     initial_speed_std_mps: float = spec_field(1.0, gt=0.0, doc="prior σ of a new track's velocity")
+    backend: Literal["batched", "filterpy"] = spec_field(
+        "batched",
+        doc="batched: all people in a few numpy products; filterpy: one "
+        "filterpy.kalman.KalmanFilter per person (the reference, equal to rounding, slower)",
+    )
 
 
 @dataclass(frozen=True)

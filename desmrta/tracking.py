@@ -163,10 +163,17 @@ class Tracker:
         p0 = np.diag([self.r, self.r, self.v0**2, self.v0**2])
         return x0, p0
 
+    def _filter(
+        self, idx: np.ndarray, x: FloatArray, p: FloatArray, dt: FloatArray, z: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Predict states ``x`` (N, 4), ``p`` (N, 4, 4) of tracks ``idx`` by ``dt`` (N,),
+        then fuse measurements ``z`` (N, 2): the one place the filter's arithmetic runs."""
+        x, p = _predict(x, p, dt, self.q)
+        return _update(x, p, z, self.r)
+
     def _batch_update(self, idx: np.ndarray, t_obs: float, z: FloatArray) -> None:
         dt = t_obs - self.t[idx]
-        x, p = _predict(self.x[idx], self.p[idx], dt, self.q)
-        x, p = _update(x, p, z, self.r)
+        x, p = self._filter(idx, self.x[idx], self.p[idx], dt, z)
         self.x[idx] = x
         self.p[idx] = p
         self.t[idx] = t_obs
@@ -214,8 +221,7 @@ class Tracker:
         t_prev = h.t[start - 1] if start > 0 else (cp[2] if cp is not None else h.t[0])
         for j in range(start, len(h.t)):
             dt = np.array([h.t[j] - t_prev])
-            xs, ps = _predict(x[None], p[None], dt, self.q)
-            xs, ps = _update(xs, ps, h.z[j][None], self.r)
+            xs, ps = self._filter(np.array([i]), x[None], p[None], dt, h.z[j][None])
             x, p = xs[0], ps[0]
             h.x[j], h.p[j] = x, p
             t_prev = h.t[j]
@@ -268,6 +274,79 @@ class Tracker:
         out = list(self.events)
         self.events.clear()
         return out
+
+
+class FilterpyTracker(Tracker):
+    """:class:`Tracker` with one ``filterpy.kalman.KalmanFilter`` per person doing the
+    arithmetic (``tracking.backend = "filterpy"``): the reference the batched filter is
+    checked against, selectable for a whole run. Everything else — track bookkeeping,
+    late measurements, time-outs — is the batched tracker's, so the two differ only in
+    the filter's arithmetic (by rounding: filterpy's Joseph-form update and its
+    prediction, one person and one time at a time, many times slower).
+    """
+
+    def __init__(self, spec: TrackingSpec):
+        super().__init__(spec)
+        from filterpy.kalman import KalmanFilter
+
+        self._make = KalmanFilter
+        self._kf: dict[str, Any] = {}
+
+    def _person(self, i: int) -> Any:
+        pid = self.ids[i]
+        kf = self._kf.get(pid)
+        if kf is None:
+            kf = self._make(dim_x=4, dim_z=2)
+            kf.H = _H.copy()
+            kf.R = self.r * np.eye(2)
+            self._kf[pid] = kf
+        return kf
+
+    def _filter(
+        self, idx: np.ndarray, x: FloatArray, p: FloatArray, dt: FloatArray, z: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        x_out, p_out = np.empty_like(x), np.empty_like(p)
+        for j, i in enumerate(idx.tolist()):
+            kf = self._person(i)
+            # the filter restarts from the state given: a late measurement re-filters a
+            # track from an earlier posterior than the filter's own
+            kf.x = x[j].reshape(4, 1).copy()
+            kf.P = p[j].copy()
+            step = np.array([dt[j]])
+            kf.predict(F=transition(step)[0], Q=process_noise(step, self.q)[0])
+            kf.update(z[j])
+            x_out[j], p_out[j] = kf.x[:, 0], kf.P
+        return x_out, p_out
+
+    def prune(self, now: float) -> list[str]:
+        dropped = super().prune(now)
+        for pid in dropped:
+            self._kf.pop(pid, None)
+        return dropped
+
+    def predict_blocks(
+        self, times: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray]]:
+        times = np.asarray(times, dtype=float)
+        n, k = len(self.ids), len(times)
+        mean = np.zeros((n, k, 2))
+        xx, xy, yy = np.zeros((n, k)), np.zeros((n, k)), np.zeros((n, k))
+        for i in range(n):
+            kf = self._person(i)
+            kf.x = self.x[i].reshape(4, 1).copy()
+            kf.P = self.p[i].copy()
+            # never backwards: a time before the track's state is the state itself
+            dt = np.maximum(times - self.t[i], 0.0)
+            for j, (f, q) in enumerate(zip(transition(dt), process_noise(dt, self.q), strict=True)):
+                x, p = kf.get_prediction(F=f, Q=q)
+                mean[i, j] = x[:2, 0]
+                xx[i, j], xy[i, j], yy[i, j] = p[0, 0], p[0, 1], p[1, 1]
+        return mean, (xx, xy, yy)
+
+
+def make_tracker(spec: TrackingSpec) -> Tracker:
+    """The tracker ``spec.backend`` names: the batched filter, or filterpy's per person."""
+    return FilterpyTracker(spec) if spec.backend == "filterpy" else Tracker(spec)
 
 
 def _predict(

@@ -169,6 +169,25 @@ def test_grid_values_may_be_tables(tmp_path: Path) -> None:
         assert apply_overrides({}, [text]) == {"faults": {"latency": t.params["faults.latency"]}}
 
 
+def test_a_grid_over_the_tracking_backend_runs_both_filters(tmp_path: Path) -> None:
+    """tracking.backend is a grid key like any field: the two cells share their seeds and
+    agree (filterpy's filters are the batched tracker's reference)."""
+    study = tmp_path / "backends.toml"
+    study.write_text(
+        f'scenarios = ["{R1}"]\nstrategies = ["arbr"]\nperceptions = ["conic"]\nruns = 1\n'
+        '[grid]\n"tracking.backend" = ["batched", "filterpy"]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    result = invoke("study", "run", study, "--out", out, "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    rows, _ = read_rows(out / "runs.jsonl")
+    by = {r["params"]["tracking.backend"]: r for r in rows}
+    assert sorted(by) == ["batched", "filterpy"] and all(r["status"] == "ok" for r in rows)
+    assert by["batched"]["seed"] == by["filterpy"]["seed"]
+    assert by["batched"]["metrics"] == by["filterpy"]["metrics"]
+
+
 def test_runs_override_keeps_ids_and_seeds_of_the_first_runs() -> None:
     two, five = load_study(SMALL), load_study(SMALL, runs=5)
     assert len(five.tasks) == 10 and five.spec.runs == 5

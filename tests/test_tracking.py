@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
 from desmrta.spec import TrackingSpec
-from desmrta.tracking import Tracker, process_noise, transition
+from desmrta.tracking import FilterpyTracker, Tracker, make_tracker, process_noise, transition
 
 SPEC = TrackingSpec(lost_timeout_s=3.0, noise_m=0.05, process_noise=0.5, initial_speed_std_mps=1.0)
 
@@ -262,3 +264,82 @@ def test_a_measurement_older_than_the_window_is_ignored(rng: np.random.Generator
     tracker.update(1.0, ["h"], np.array([[50.0, 50.0]]))  # 6.9 s late: past the 3 s window
     np.testing.assert_array_equal(tracker.x, before_x)
     np.testing.assert_array_equal(tracker.p, before_p)
+
+
+# --- tracking.backend = "filterpy" ----------------------------------------------------------
+
+
+def test_the_filterpy_backend_equals_the_batched_tracker_with_late_measurements(
+    rng: np.random.Generator,
+) -> None:
+    """Same measurements, late ones included: filterpy's per-person filters give the batched
+    tracker's states and predictions to rounding."""
+    spec = dataclasses.replace(SPEC, backend="filterpy")
+    measurements = _measurements(rng)
+    delays = rng.uniform(0.0, 1.0, len(measurements))
+    order = np.argsort([m[0] + d for m, d in zip(measurements, delays, strict=True)], kind="stable")
+    batched, reference = Tracker(SPEC), make_tracker(spec)
+    assert isinstance(reference, FilterpyTracker) and isinstance(make_tracker(SPEC), Tracker)
+    for j in order:
+        t, pid, z = measurements[j]
+        for tr in (batched, reference):
+            tr.update(t, [pid], z[None])
+    assert reference.late_measurements == batched.late_measurements > 10
+    assert reference.ids == batched.ids
+    _close(reference.x, batched.x)
+    _close(reference.p, batched.p)
+    times = np.array([5.0, 6.5, 8.0])
+    for got, want in zip(reference.predict(times), batched.predict(times), strict=True):
+        _close(got, want)
+    for tr in (batched, reference):
+        tr.prune(9.5)
+    assert reference.ids == batched.ids == [] and reference._kf == {}
+
+
+def test_the_filterpy_backend_runs_one_kalman_filter_per_person(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A run with the backend selected drives filterpy (it is no mere alias), and comes out
+    as the batched run does: same metrics, counters and tasks, risks equal to rounding."""
+    from desmrta.api import run_scenario
+
+    made: list[KalmanFilter] = []
+    original = KalmanFilter.__init__
+
+    def counting(self: KalmanFilter, *args: object, **kwargs: object) -> None:
+        original(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(KalmanFilter, "__init__", counting)
+    r1 = Path(__file__).resolve().parents[1] / "worlds" / "arena-r1" / "r-i.toml"
+    runs = {
+        backend: run_scenario(
+            r1,
+            strategy="arbr",
+            perception="conic",
+            overrides=[f"tracking.backend={backend}"],
+        )
+        for backend in ("batched", "filterpy")
+    }
+    # three robots, each a filter per person it tracks (R-I has two people)
+    assert 2 <= len(made) <= 6, len(made)
+    a, b = (runs[k].record for k in ("batched", "filterpy"))
+    assert a["metrics"] == b["metrics"] and a["counters"] == b["counters"]
+    assert a["tasks"] == b["tasks"] and a["robots"] == b["robots"]
+    risks = [[e["gamma"] for e in runs[k].trace if e["kind"] == "risk"] for k in runs]
+    assert len(risks[0]) == len(risks[1]) > 50
+    np.testing.assert_allclose(risks[1], risks[0], rtol=1e-7, atol=1e-12)
+
+
+def test_an_unknown_backend_is_a_user_error_naming_the_field() -> None:
+    from click.testing import CliRunner
+
+    from desmrta.cli.main import cli
+
+    r1 = Path(__file__).resolve().parents[1] / "worlds" / "arena-r1" / "r-i.toml"
+    result = CliRunner().invoke(cli, ["validate", str(r1), "--set", "tracking.backend=filterp"])
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"error: {r1}: tracking.backend: unknown value 'filterp'; did you mean 'filterpy'? "
+        "(from --set tracking.backend=filterp)\n"
+    )
