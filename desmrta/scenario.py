@@ -353,17 +353,14 @@ def _resolve_human(
             raise SpecError(
                 file=file, field=f"{base}.pauses_s[{j}]", expected="a number ≥ 0", found=p
             )
-    speed = h.speed_mps
-    if isinstance(speed, tuple):
-        if not 0 < speed[0] <= speed[1]:
-            raise SpecError(
-                file=file,
-                field=f"{base}.speed_mps",
-                expected="[low, high] with 0 < low ≤ high",
-                found=list(speed),
-            )
-    elif speed <= 0:
-        raise SpecError(file=file, field=f"{base}.speed_mps", expected="a number > 0", found=speed)
+    speed = h.speed_mps  # each number is bounded by the spec; the pair must be in order
+    if isinstance(speed, tuple) and not 0 < speed[0] <= speed[1]:
+        raise SpecError(
+            file=file,
+            field=f"{base}.speed_mps",
+            expected="[low, high] with 0 < low ≤ high",
+            found=list(speed),
+        )
     delay = h.start_delay_s
     if isinstance(delay, Distribution) and delay.kind == "uniform" and delay.low > delay.high:
         raise SpecError(

@@ -31,6 +31,7 @@ def spec_field(
     lt: float | None = None,
     le: float | None = None,
     min_len: int | None = None,
+    why: str = "",
 ) -> Any:
     """A dataclass field with validation metadata read by :func:`parse`.
 
@@ -40,8 +41,10 @@ def spec_field(
         doc: one line for the docs and ``desmrta validate --explain``.
         gt, ge, lt, le: numeric bounds (exclusive / inclusive).
         min_len: the fewest items an array may have.
+        why: the reason for the bounds, told with a value outside them
+            ("people walk at 0.5–2 m/s").
     """
-    meta = {"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le, "min_len": min_len}
+    meta = {"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le, "min_len": min_len, "why": why}
     if default_factory is not _MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -195,14 +198,20 @@ def _check_bounds(
     number: float, meta: Mapping[str, Any], hint: Any, *, file: str | Path | None, path: str
 ) -> None:
     gt, ge, lt, le = (meta.get(k) for k in ("gt", "ge", "lt", "le"))
-    bad = (
-        (gt is not None and not number > gt)
-        or (ge is not None and not number >= ge)
-        or (lt is not None and not number < lt)
-        or (le is not None and not number <= le)
-    )
-    if bad:
-        raise SpecError(file=file, field=path, expected=_expect(hint, meta), found=number)
+    broken = [
+        bound
+        for bound, ok in (
+            (gt, gt is None or number > gt),
+            (ge, ge is None or number >= ge),
+            (lt, lt is None or number < lt),
+            (le, le is None or number <= le),
+        )
+        if not ok
+    ]
+    if broken:
+        # the reason speaks of physical limits: a negative or zero value needs none
+        why = (meta.get("why") or "") if any(b != 0 for b in broken) else ""
+        raise SpecError(file=file, field=path, expected=_expect(hint, meta), found=number, hint=why)
 
 
 def _expect(hint: Any, meta: Mapping[str, Any]) -> str:

@@ -16,6 +16,24 @@ from desmrta.schema import spec_field
 Location = str | tuple[float, float]
 """A named spot of the world, or ``[x, y]`` in metres."""
 
+# Physical bounds (docs/scenarios.md, "Physical bounds"): a value outside them is a typo or
+# a unit mistake (mm for m, a pixel speed), refused before a run that would mean nothing.
+#: people walk at 0.5–2 m/s; at 3 m/s they run
+MAX_WALKING_SPEED_MPS = 3.0
+#: indoor service robots drive below 2 m/s; 5 m/s is a fast car park
+MAX_ROBOT_SPEED_MPS = 5.0
+#: sensors and planners of mobile robots run at 1–60 Hz
+MAX_RATE_HZ = 100.0
+#: sampling steps below a millisecond only cost memory
+MIN_STEP_S = 0.001
+#: a mobile robot's footprint radius (the MBot's is 0.325 m)
+MAX_ROBOT_RADIUS_M = 2.0
+#: the clearances and keep-out distances around robots and people
+MAX_CLEARANCE_M = 5.0
+RATES = "sensors and planners of mobile robots run at 1–60 Hz"
+STEPS = "a finer step only costs memory"
+WALKING = f"people walk at 0.5–2 m/s and run from about {MAX_WALKING_SPEED_MPS:g}"
+
 
 @dataclass(frozen=True)
 class Distribution:
@@ -34,7 +52,13 @@ class RobotSpec:
     id: str = spec_field(min_len=1, doc="unique robot id, e.g. 'robot1'")
     start: Location = spec_field(doc="start position: a spot name or [x, y]")
     heading_deg: float = spec_field(0.0, doc="initial heading (camera direction), degrees")
-    speed_mps: float = spec_field(0.5, gt=0.0, doc="cruise speed v_max [m/s]")
+    speed_mps: float = spec_field(
+        0.5,
+        gt=0.0,
+        le=MAX_ROBOT_SPEED_MPS,
+        doc="cruise speed v_max [m/s]",
+        why="indoor service robots drive below 2 m/s",
+    )
 
 
 @dataclass(frozen=True)
@@ -63,10 +87,17 @@ class HumanSpec:
         0, ge=0, doc="graph, with route = []: draw this many stops (≥ 2) per run"
     )
     route_clearance_m: float = spec_field(
-        0.25, ge=0.0, doc="graph: least distance of every leg from walls and obstacles"
+        0.25,
+        ge=0.0,
+        le=MAX_CLEARANCE_M,
+        doc="graph: least distance of every leg from walls and obstacles",
     )
     speed_mps: float | tuple[float, float] = spec_field(
-        1.0, doc="walking speed, or [low, high] drawn uniformly per run"
+        1.0,
+        gt=0.0,
+        le=MAX_WALKING_SPEED_MPS,
+        doc="walking speed, or [low, high] drawn uniformly per run",
+        why=WALKING,
     )
     pauses_s: tuple[float, ...] = spec_field((), doc="pause at each waypoint (s)")
     start_delay_s: float | Distribution = spec_field(
@@ -80,22 +111,43 @@ class HumanSpec:
 
 @dataclass(frozen=True)
 class RatesSpec:
-    perception_hz: float = spec_field(10.0, gt=0.0, doc="perception update rate per robot")
-    planning_hz: float = spec_field(2.0, gt=0.0, doc="planning step rate (the paper's k)")
-    metric_step_s: float = spec_field(0.1, gt=0.0, doc="ground-truth metric sampling step")
+    perception_hz: float = spec_field(
+        10.0, gt=0.0, le=MAX_RATE_HZ, doc="perception update rate per robot", why=RATES
+    )
+    planning_hz: float = spec_field(
+        2.0, gt=0.0, le=MAX_RATE_HZ, doc="planning step rate (the paper's k)", why=RATES
+    )
+    metric_step_s: float = spec_field(
+        0.1, ge=MIN_STEP_S, doc="ground-truth metric sampling step", why=STEPS
+    )
 
 
 @dataclass(frozen=True)
 class NavigationSpec:
     model: str = spec_field("fmm", doc="navigation model (plugin name)")
-    resolution_m: float = spec_field(0.05, gt=0.0, doc="occupancy grid cell size")
-    robot_radius_m: float = spec_field(0.325, ge=0.0, doc="robot footprint radius (MBot 0.65 m)")
+    resolution_m: float = spec_field(
+        0.05,
+        ge=0.005,
+        le=1.0,
+        doc="occupancy grid cell size",
+        why="a finer grid than 5 mm only costs memory; a coarser one than 1 m has no corridors",
+    )
+    robot_radius_m: float = spec_field(
+        0.325,
+        ge=0.0,
+        le=MAX_ROBOT_RADIUS_M,
+        doc="robot footprint radius (MBot 0.65 m)",
+        why="a mobile robot's footprint radius is 0.1–1 m",
+    )
     clearance_margin_m: float = spec_field(
-        0.05, ge=0.0, doc="extra inflation so a rasterised path never grazes a wall"
+        0.05,
+        ge=0.0,
+        le=MAX_CLEARANCE_M,
+        doc="extra inflation so a rasterised path never grazes a wall",
     )
     waypoint_spacing_m: float = spec_field(0.25, gt=0.0, doc="path resampling step")
     safety_radius_m: float = spec_field(
-        0.5, ge=0.0, doc="halt while a person's centre is this close ahead"
+        0.5, ge=0.0, le=MAX_CLEARANCE_M, doc="halt while a person's centre is this close ahead"
     )
 
 
@@ -139,7 +191,9 @@ class MarketSpec:
 
 @dataclass(frozen=True)
 class TraceSpec:
-    pose_step_s: float = spec_field(0.1, gt=0.0, doc="sampling step of poses in trace.jsonl")
+    pose_step_s: float = spec_field(
+        0.1, ge=MIN_STEP_S, doc="sampling step of poses in trace.jsonl", why=STEPS
+    )
 
 
 @dataclass(frozen=True)

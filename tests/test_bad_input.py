@@ -59,7 +59,7 @@ CASES = [
     bad("bad-delay", "humans[0].start_delay_s.hi", "unknown key 'hi'; did you mean 'high'?"),
     bad("unknown-params", "params.fmmm", "unknown plugin 'fmmm'; did you mean 'fmm'?"),
     # wrong types
-    bad("wrong-type-speed", "robots[0].speed_mps", "expected a number > 0, found 'fast'"),
+    bad("wrong-type-speed", "robots[0].speed_mps", "expected a number > 0 and ≤ 5, found 'fast'"),
     bad("wrong-type-tasks", "tasks", "expected an array of tables", "found 'task_a'"),
     bad(
         "wrong-type-location",
@@ -70,11 +70,21 @@ CASES = [
     bad("missing-required", "tasks", "expected an array of tables", "found nothing"),
     bad("unknown-dynamics", "humans[0].dynamics", "unknown value 'X'; known: 'A', 'S', 'W'"),
     # zero or negative speeds and rates, values out of range
-    bad("zero-speed", "robots[1].speed_mps", "expected a number > 0, found 0.0"),
-    bad("negative-speed", "robots[0].speed_mps", "expected a number > 0, found -0.5"),
-    bad("negative-human-speed", "humans[0].speed_mps", "expected a number > 0, found -1.0"),
-    bad("zero-rate", "rates.planning_hz", "expected a number > 0, found 0.0"),
-    bad("negative-rate", "rates.perception_hz", "expected a number > 0, found -10.0"),
+    bad("zero-speed", "robots[1].speed_mps", "expected a number > 0 and ≤ 5, found 0.0"),
+    bad("negative-speed", "robots[0].speed_mps", "expected a number > 0 and ≤ 5, found -0.5"),
+    bad(
+        "negative-human-speed",
+        "humans[0].speed_mps",
+        "expected a number > 0 and ≤ 3, found -1.0",
+    ),
+    bad("zero-rate", "rates.planning_hz", "expected a number > 0 and ≤ 100, found 0.0"),
+    bad("negative-rate", "rates.perception_hz", "expected a number > 0 and ≤ 100, found -10.0"),
+    # physically implausible values: a unit mistake or a typo, with the reason for the bound
+    bad(
+        "implausible-human-speed",
+        "humans[0].speed_mps[0]",
+        "expected a number > 0 and ≤ 3, found 1000000.0; people walk at 0.5–2 m/s",
+    ),
     bad("loss-above-one", "comms.loss_probability", "expected a number ≥ 0 and ≤ 1, found 1.5"),
     bad("bad-plugin-param", "params.fmm.descent_step_m", "expected a number > 0, found 0.0"),
     # missing or unreadable files
@@ -344,8 +354,51 @@ CASES = [
         "set-zero-speed",
         ("--set", "robots[1].speed_mps=0"),
         "robots[1].speed_mps",
-        "expected a number > 0, found 0.0",
+        "expected a number > 0 and ≤ 5, found 0.0",
         "(from --set robots[1].speed_mps=0)",
+    ),
+    option(
+        "set-robot-speed-implausible",
+        ("--set", "robots[0].speed_mps=50"),
+        "robots[0].speed_mps",
+        "expected a number > 0 and ≤ 5, found 50.0; indoor service robots drive below 2 m/s",
+        "(from --set robots[0].speed_mps=50)",
+    ),
+    option(
+        "set-human-speed-implausible",
+        ("--set", "humans[0].speed_mps=4"),
+        "humans[0].speed_mps",
+        "expected a number > 0 and ≤ 3, found 4.0; people walk at 0.5–2 m/s and run from about 3",
+    ),
+    option(
+        "set-robot-radius-in-mm",
+        ("--set", "navigation.robot_radius_m=325"),
+        "navigation.robot_radius_m",
+        "expected a number ≥ 0 and ≤ 2, found 325.0; a mobile robot's footprint radius is 0.1–1 m",
+    ),
+    option(
+        "set-safety-radius-implausible",
+        ("--set", "navigation.safety_radius_m=50"),
+        "navigation.safety_radius_m",
+        "expected a number ≥ 0 and ≤ 5, found 50.0",
+    ),
+    option(
+        "set-rate-implausible",
+        ("--set", "rates.planning_hz=1e6"),
+        "rates.planning_hz",
+        "expected a number > 0 and ≤ 100, found 1000000.0; sensors and planners of mobile robots",
+    ),
+    option(
+        "set-step-too-fine",
+        ("--set", "rates.metric_step_s=1e-9"),
+        "rates.metric_step_s",
+        "expected a number ≥ 0.001, found 1e-09; a finer step only costs memory",
+    ),
+    option(
+        "set-sensing-range-implausible",
+        ("--set", "params.conic.range_m=1000"),
+        "params.conic.range_m",
+        "expected a number > 0 and ≤ 100, found 1000.0; RGB-D cameras see people to about 5 m",
     ),
     option(
         "set-unreachable",

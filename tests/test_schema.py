@@ -163,7 +163,9 @@ def test_scenario_spec_paths_in_arrays() -> None:
     }
     with pytest.raises(SpecError) as info:
         parse(ScenarioSpec, data, file=FILE)
-    assert str(info.value) == f"{FILE}: robots[1].speed_mps: expected a number > 0, found 0.0"
+    assert (
+        str(info.value) == f"{FILE}: robots[1].speed_mps: expected a number > 0 and ≤ 5, found 0.0"
+    )
 
 
 def test_scenario_spec_needs_robots_and_tasks() -> None:

@@ -35,7 +35,13 @@ class ConicParams:
     """Parameters of ``conic`` (``[params.conic]``); defaults are the MBot's cameras."""
 
     fov_deg: float = spec_field(65.0, gt=0.0, le=360.0, doc="full opening angle of the cone")
-    range_m: float = spec_field(4.0, gt=0.0, doc="sensing range")
+    range_m: float = spec_field(
+        4.0,
+        gt=0.0,
+        le=100.0,
+        doc="sensing range",
+        why="RGB-D cameras see people to about 5 m, lidars to 30–100 m",
+    )
     occlusion: bool = spec_field(True, doc="walls and obstacles block the line of sight")
 
 
