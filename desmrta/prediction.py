@@ -12,6 +12,10 @@ the next ``predict`` positions; ADE is the mean distance to the truth over all p
 steps of all windows, FDE the mean over windows at the last step. The plain constant
 velocity model of the literature (the last observed displacement, repeated) is scored on
 the same windows as a reference.
+
+Positions must be metres and times seconds. A file in other units (pixels, a wrong frame
+rate) gives errors in those units without complaint, so the people's median speed between
+samples is checked against walking speeds and a warning says when it is implausible.
 """
 
 from __future__ import annotations
@@ -23,12 +27,14 @@ import numpy as np
 
 from desmrta.errors import UserError
 from desmrta.interfaces import FloatArray, Trajectory
-from desmrta.spec import TrackingSpec
+from desmrta.spec import MAX_WALKING_SPEED_MPS, TrackingSpec
 from desmrta.tracking import make_tracker
 
 # windows per Tracker: adding a track copies the state arrays, so one tracker for
 # thousands of windows would be quadratic
 _BATCH = 512
+#: below this median speed between samples nobody walks (people walk at 0.5–2 m/s)
+MIN_MEDIAN_SPEED_MPS = 0.1
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,9 @@ class Evaluation:
     tracker: Scores
     last_velocity: Scores
     tracking: TrackingSpec
+    step_inferred: bool
+    median_speed_mps: float
+    warnings: tuple[str, ...]
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -69,6 +78,36 @@ def sampling_step(tracks: Sequence[Trajectory]) -> float:
         raise UserError("expected someone with at least two samples, found none")
     values, counts = np.unique(np.round(dt, 6), return_counts=True)
     return float(values[np.argmax(counts)])
+
+
+def step_speeds(tracks: Sequence[Trajectory], step_s: float) -> FloatArray:
+    """Every person's speed [m/s] over each of their sampling steps (gaps left out)."""
+    tol = 1e-6 + 1e-3 * step_s
+    out = [np.zeros(0)]
+    for traj in tracks:
+        dt = np.diff(np.asarray(traj.t, dtype=float))
+        d = np.linalg.norm(np.diff(np.asarray(traj.xy, dtype=float), axis=0), axis=-1)
+        regular = np.abs(dt - step_s) <= tol
+        out.append(d[regular] / step_s)
+    return np.concatenate(out)
+
+
+def speed_warnings(median_mps: float) -> list[str]:
+    """What a median speed between samples says about the file's units, if anything."""
+    if median_mps > MAX_WALKING_SPEED_MPS:
+        return [
+            f"the people's median speed between samples is {median_mps:.3g} m/s, implausible "
+            f"for walking people (0.5–2 m/s, running from {MAX_WALKING_SPEED_MPS:g}): are the "
+            "positions in metres (not pixels) and the sampling step right (--fps)? The "
+            "errors below are in the file's units"
+        ]
+    if median_mps < MIN_MEDIAN_SPEED_MPS:
+        return [
+            f"the people's median speed between samples is {median_mps:.3g} m/s: nobody "
+            "walks (0.5–2 m/s); are the positions in metres (not kilometres) and the "
+            "sampling step right (--fps)?"
+        ]
+    return []
 
 
 def windows(
@@ -125,6 +164,8 @@ def evaluate(
         raise UserError(f"expected --observe ≥ 2 and --predict ≥ 1, found {observe} and {predict}")
     spec = tracking or TrackingSpec()
     step = step_s if step_s is not None else sampling_step(tracks)
+    speeds = step_speeds(tracks, step)
+    median = float(np.median(speeds)) if speeds.size else 0.0
     xy, owner = windows(tracks, observe + predict, step)
     if len(xy) == 0:
         raise UserError(
@@ -149,6 +190,9 @@ def evaluate(
         tracker=_scores(predicted, truth),
         last_velocity=_scores(last, truth),
         tracking=spec,
+        step_inferred=step_s is None,
+        median_speed_mps=median,
+        warnings=tuple(speed_warnings(median)),
     )
 
 

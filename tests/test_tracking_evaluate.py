@@ -102,7 +102,15 @@ def test_cli_on_the_real_excerpt() -> None:
         "noise_m": 0.05,
         "process_noise": 0.1,
         "initial_speed_std_mps": 1.0,
+        "backend": "batched",
     }
+    assert data["step_inferred"] is True and data["frame_step"] == 10 and data["fps"] == 25
+    assert data["warnings"] == [] and 0.5 < data["median_speed_mps"] < 3.0
+    assert out.stderr == ""  # real pedestrians in metres: nothing to warn about
+    assert (
+        "sampling step 0.4 s, inferred from the data (the most common time between a "
+        "person's samples: every 10 frame ids at --fps 25)" in text.stdout
+    )
 
 
 def test_cli_csv_gives_the_same_numbers(tmp_path: Path) -> None:
@@ -122,7 +130,9 @@ def test_cli_csv_gives_the_same_numbers(tmp_path: Path) -> None:
 def test_cli_fps_changes_the_step_and_bad_counts_exit_2() -> None:
     runner = CliRunner()
     out = runner.invoke(cli, ["tracking", "evaluate", str(EXCERPT), "--fps", "50", "--json"])
-    assert json.loads(out.output)["step_s"] == pytest.approx(0.2)
+    assert json.loads(out.stdout)["step_s"] == pytest.approx(0.2)
+    # twice the frame rate, twice the speeds: 4.6 m/s, which the warning catches
+    assert "median speed between samples is 4.6 m/s, implausible" in out.stderr
     bad = runner.invoke(cli, ["tracking", "evaluate", str(EXCERPT), "--observe", "1"])
     assert bad.exit_code == 2 and "--observe ≥ 2" in bad.output
     long = runner.invoke(cli, ["tracking", "evaluate", str(EXCERPT), "--observe", "200"])
@@ -140,3 +150,51 @@ def test_cli_as_a_real_process() -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["windows"] > 0
+
+
+def _scaled(tmp_path: Path, factor: float) -> Path:
+    """The excerpt with positions multiplied by ``factor`` (pixels: 40 px a metre)."""
+    out = tmp_path / f"scaled-{factor:g}.txt"
+    lines = []
+    for line in EXCERPT.read_text().splitlines():
+        frame, pid, x, y = line.split()
+        lines.append(f"{frame}\t{pid}\t{float(x) * factor}\t{float(y) * factor}")
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def test_a_file_in_pixels_is_scored_with_a_warning(tmp_path: Path) -> None:
+    px = _scaled(tmp_path, 40.0)
+    runner = CliRunner()
+    text = runner.invoke(cli, ["tracking", "evaluate", str(px)])
+    assert text.exit_code == 0, text.output
+    warning = (
+        f"warning: {px}: the people's median speed between samples is 92 m/s, implausible for "
+        "walking people (0.5–2 m/s, running from 3): are the positions in metres (not "
+        "pixels) and the sampling step right (--fps)? The errors below are in the file's units\n"
+    )
+    assert text.stderr == warning
+    assert "every 10 frame ids at --fps 25" in text.stdout
+    out = runner.invoke(cli, ["tracking", "evaluate", str(px), "--json"])
+    assert out.exit_code == 0 and out.stderr == warning
+    data = json.loads(out.stdout)  # still exactly one object on stdout
+    assert data["warnings"] == [warning.split(": ", 2)[2].rstrip("\n")]
+    assert data["median_speed_mps"] == pytest.approx(92.0, abs=0.1)
+    # the same walks in metres: 40 times smaller errors, no warning
+    metres = json.loads(runner.invoke(cli, ["tracking", "evaluate", str(EXCERPT), "--json"]).stdout)
+    assert data["tracker"]["ade_m"] == pytest.approx(40 * metres["tracker"]["ade_m"])
+
+
+def test_people_who_hardly_move_get_a_warning_too(tmp_path: Path) -> None:
+    km = _scaled(tmp_path, 0.001)
+    result = CliRunner().invoke(cli, ["tracking", "evaluate", str(km)])
+    assert result.exit_code == 0, result.output
+    assert "median speed between samples is 0.0023 m/s: nobody walks" in result.stderr
+
+
+def test_a_given_step_is_not_inferred() -> None:
+    walker = [_walker(_straight(30))]
+    assert evaluate(walker).step_inferred is True
+    given = evaluate(walker, step_s=STEP)
+    assert given.step_inferred is False and given.warnings == ()
+    assert given.median_speed_mps == pytest.approx(1.3)

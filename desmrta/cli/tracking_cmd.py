@@ -46,14 +46,25 @@ def evaluate(
         raise click.BadParameter(f"expected a number > 0, found {fps:g}", param_hint="--fps")
     tracks = read_csv(file) if fmt == "csv" else read_eth_ucy(file, fps=fps)
     result = evaluate_tracks(tracks, observe=observe, predict=predict, tracking=TrackingSpec())
-    if as_json:
-        click.echo(json.dumps({"file": str(file), "format": fmt, **result.to_dict()}))
-        return
     r = result
+    # the step comes from the data: said in seconds and, for frame ids, in frames
+    frames = {"fps": fps, "frame_step": round(r.step_s * fps, 6)} if fmt == "eth-ucy" else {}
+    for warning in r.warnings:
+        click.echo(f"warning: {file}: {warning}", err=True)
+    if as_json:
+        click.echo(json.dumps({"file": str(file), "format": fmt, **r.to_dict(), **frames}))
+        return
     click.echo(
         f"{file}: {r.people} people, {r.people_evaluated} with windows; {r.windows} windows of "
         f"{r.observe} observed + {r.predict} predicted steps {r.step_s:g} s apart "
         f"({r.observe * r.step_s:g} s observed, {r.predict * r.step_s:g} s predicted)"
+    )
+    how = "the most common time between a person's samples"
+    if frames:
+        how += f": every {frames['frame_step']:g} frame ids at --fps {fps:g}"
+    click.echo(
+        f"  sampling step {r.step_s:g} s, inferred from the data ({how}); median speed "
+        f"between samples {r.median_speed_mps:.2f} m/s"
     )
     click.echo(f"  {'':<28}{'ADE [m]':>9}{'FDE [m]':>9}")
     for name, s in (
