@@ -333,5 +333,61 @@ def test_a_real_process_reports_bad_input_with_status_2(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert proc.stdout == ""
-    assert proc.stderr == (f"error: {bad}: robots[1].speed_mps: expected a number > 0, found 0.0\n")
+    assert proc.stderr == (
+        f"error: {bad}: robots[1].speed_mps: expected a number > 0 and ≤ 5, found 0.0\n"
+    )
     assert not out.exists()
+
+
+# --- --json on the inspection commands ----------------------------------------------------
+
+
+def test_validate_json_is_one_object() -> None:
+    result = invoke("validate", R1, "--json", "--strategy", "arbr")
+    assert result.exit_code == 0, result.output
+    assert result.stderr == "" and result.stdout.count("\n") == 1
+    rec = json.loads(result.stdout)
+    assert rec == {
+        "ok": True,
+        "file": str(R1),
+        "scenario": "R-I",
+        "world": "arena-r1",
+        "world_source": str(R1.parent / "map.geojson"),
+        "strategy": "arbr",
+        "perception": "global",
+        "social_cost": "isotropic",
+        "seed": 0,
+        "robots": ["robot1", "robot2"],
+        "tasks": ["task1"],
+        "humans": 1,
+    }
+
+
+def test_validate_json_on_bad_input_prints_nothing_and_exits_2() -> None:
+    result = invoke("validate", R1, "--json", "--set", "humans[0].speed_mps=[1e6, 1e6]")
+    assert result.exit_code == 2
+    assert result.stdout == ""  # no half of an object: the error is on stderr only
+    assert result.stderr == (
+        f"error: {R1}: humans[0].speed_mps[0]: expected a number > 0 and ≤ 3, found "
+        "1000000.0; people walk at 0.5–2 m/s and run from about 3 (from --set "
+        "humans[0].speed_mps=[1e6, 1e6])\n"
+    )
+
+
+def test_world_show_json_is_one_object(tmp_path: Path) -> None:
+    png = tmp_path / "r1.png"
+    result = invoke("world", "show", R1.parent, "--json", "--png", png)
+    assert result.exit_code == 0, result.output
+    assert result.stderr == "" and result.stdout.count("\n") == 1
+    rec = json.loads(result.stdout)
+    assert rec["name"] == "arena-r1" and rec["png"] == str(png) and png.stat().st_size > 5000
+    assert rec["bounds_m"] == [0.0, 0.0, 8.0, 6.0] and rec["size_m"] == [8.0, 6.0]
+    assert rec["free_area_m2"] == pytest.approx(48.0)
+    assert {"name": "dock1", "role": "dock", "xy": [1.0, 1.0]} in rec["spots"]
+    assert rec["rooms"] == [] and rec["doors"] == [] and len(rec["content_hash"]) == 32
+
+
+def test_world_show_json_of_a_missing_world_exits_2() -> None:
+    result = invoke("world", "show", "no/such/world", "--json")
+    assert result.exit_code == 2 and result.stdout == ""
+    assert "expected a world folder or map file" in result.stderr

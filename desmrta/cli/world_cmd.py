@@ -18,10 +18,38 @@ def world() -> None:
 @world.command()
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--png", type=click.Path(path_type=Path), help="draw the map to this PNG file")
-def show(path: Path, png: Path | None) -> None:
+@click.option("--json", "as_json", is_flag=True, help="print exactly one JSON object on stdout")
+def show(path: Path, png: Path | None, as_json: bool) -> None:
     """Describe the world at PATH (a folder or map file); optionally draw it."""
     w = load_world(path, default_registries(), file=None, field=str(path))
+    if png is not None:
+        from desmrta.draw import draw_world
+
+        draw_world(w, png)
     b = w.bounds
+    if as_json:
+        from desmrta.api import dumps_record
+
+        click.echo(
+            dumps_record(
+                {
+                    "name": w.name,
+                    "source": str(w.source),
+                    "bounds_m": list(b),
+                    "size_m": [b[2] - b[0], b[3] - b[1]],
+                    "free_area_m2": w.free.area,
+                    "rooms": sorted(w.rooms),
+                    "doors": sorted(w.doors),
+                    "spots": [
+                        {"name": s.name, "role": s.role, "xy": [s.xy[0], s.xy[1]]}
+                        for s in w.spots.values()
+                    ],
+                    "content_hash": w.content_hash,
+                    "png": None if png is None else str(png),
+                }
+            )
+        )
+        return
     click.echo(
         f"{w.name}: {b[2] - b[0]:.2f} × {b[3] - b[1]:.2f} m, free area {w.free.area:.1f} m², "
         f"{len(w.rooms)} room(s), {len(w.doors)} door(s), {len(w.spots)} spot(s)"
@@ -29,9 +57,6 @@ def show(path: Path, png: Path | None) -> None:
     for s in w.spots.values():
         click.echo(f"  {s.name:<16} {s.role:<9} ({s.xy[0]:.2f}, {s.xy[1]:.2f})")
     if png is not None:
-        from desmrta.draw import draw_world
-
-        draw_world(w, png)
         click.echo(f"wrote {png}")
 
 
