@@ -13,13 +13,14 @@ ROLE_COLOURS = {"dock": "tab:blue", "task": "tab:red", "waypoint": "tab:green"}
 WALL_COLOUR = "#444444"
 
 
-def draw_map(ax: Any, world: World, *, spots: bool = True) -> None:
+def draw_map(ax: Any, world: World, *, spots: bool = True, names: bool = True) -> None:
     """Draw ``world`` into the matplotlib axes ``ax`` (in metres; no limits or labels set).
 
     Args:
         ax: the axes to draw into.
         world: the world.
-        spots: also draw the named spots with their names.
+        spots: also draw the named spots.
+        names: write the rooms' and spots' names (small panels are clearer without).
     """
     from shapely.geometry import MultiPolygon, Polygon
 
@@ -38,18 +39,27 @@ def draw_map(ax: Any, world: World, *, spots: bool = True) -> None:
     for name, room in world.rooms.items():
         for p in polys(room):
             ax.plot(*p.exterior.xy, color="tab:purple", lw=0.6, ls=":", zorder=3)
-            c = p.representative_point()
-            ax.text(c.x, c.y, name, fontsize=6, color="tab:purple", ha="center", zorder=4)
+            if names:
+                c = p.representative_point()
+                ax.text(c.x, c.y, name, fontsize=6, color="tab:purple", ha="center", zorder=4)
     for door in world.doors.values():
         geom = door.boundary if door.geom_type == "Polygon" else door
         for line in getattr(geom, "geoms", [geom]):
             ax.plot(*line.xy, color="tab:orange", lw=2.0, zorder=5)
     if not spots:
         return
+    by_role: dict[str, list[tuple[float, float]]] = {}
     for s in world.spots.values():
-        colour = ROLE_COLOURS.get(s.role, "black")
-        ax.plot(*s.xy, "o", color=colour, ms=4, zorder=6)
-        ax.annotate(s.name, s.xy, fontsize=6, xytext=(3, 3), textcoords="offset points", zorder=7)
+        by_role.setdefault(s.role, []).append(s.xy)
+    # one artist per role, not per spot: a ward has fifty spots, a report draws it often
+    for role, xys in by_role.items():
+        xs, ys = zip(*xys, strict=True)
+        ax.plot(xs, ys, "o", ls="", color=ROLE_COLOURS.get(role, "black"), ms=4, zorder=6)
+    if names:
+        for s in world.spots.values():
+            ax.annotate(
+                s.name, s.xy, fontsize=6, xytext=(3, 3), textcoords="offset points", zorder=7
+            )
 
 
 def draw_world(world: World, png: Path) -> None:

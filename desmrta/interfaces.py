@@ -231,8 +231,30 @@ class MetricInputs:
     finished: bool
 
 
+@dataclass(frozen=True)
+class MetricInfo:
+    """What one value of a metric means, as reports label it ("M1 distance travelled [m]").
+
+    Attributes:
+        title: a few words, lower case ("distance travelled").
+        unit: the SI unit ("m", "s"), or "" for a count or a pure number.
+    """
+
+    title: str
+    unit: str = ""
+
+    def label(self, name: str) -> str:
+        """``name`` with its title and unit: ``M1 distance travelled [m]``."""
+        return f"{name} {self.title}" + (f" [{self.unit}]" if self.unit else "")
+
+
 class Metric(Protocol):
-    """Computes named values from a run's ground truth."""
+    """Computes named values from a run's ground truth.
+
+    A metric may also declare ``info: Mapping[str, MetricInfo]`` (value name → title and
+    unit): reports then label its values in tables, CSV headers and figures; a value
+    without one is labelled by its bare name.
+    """
 
     Params: type | None
     names: tuple[str, ...]

@@ -15,7 +15,7 @@ import pytest
 
 from desmrta import hookimpl
 from desmrta.errors import UserError
-from desmrta.interfaces import Trajectory
+from desmrta.interfaces import MetricInfo, Trajectory
 from desmrta.plugins import HOOKS, build_registries, default_registries
 from desmrta.recorded import export_csv, read_eth_ucy
 from desmrta.registry import Entry, Registry
@@ -503,6 +503,14 @@ def test_broken_metrics_fail_with_what_is_wrong() -> None:
     draws = iter(range(100))
     fails(check_metric, Counting(lambda i: {"count": next(draws)}), "is not deterministic")
     check_metric(Counting(lambda i: {"count": float("nan")}), "undefined-is-fine")
+    # info, when declared, names declared values with a title and a unit
+    labelled = Counting(lambda i: {"count": 1})
+    labelled.info = {"count": MetricInfo("people passed", "")}
+    check_metric(labelled, "labelled")
+    labelled.info = {"counts": MetricInfo("people passed")}
+    fails(check_metric, labelled, "info must map some of the names ('count',) to MetricInfo")
+    labelled.info = {"count": ("people passed", "")}
+    fails(check_metric, labelled, "info['count'] is ('people passed', ''): expected MetricInfo")
 
 
 # executors

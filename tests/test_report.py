@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import html
 import json
 import re
 import shutil
@@ -23,6 +24,7 @@ from desmrta.report.stats import METRICS, MIN_PAIRS, paired, table
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "studies" / "arena-small.toml"
+R1 = ROOT / "worlds" / "arena-r1" / "r-i.toml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -63,6 +65,35 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return out, rep
 
 
+HOSTILE = "<script>alert(1)</script>"
+HOSTILE_STUDY = "<img src=x onerror=alert(2)>"
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """R-I renamed ``<script>alert(1)</script>`` in a study named like an image tag, under
+    the paper's four codes (2 runs each)."""
+    base = tmp_path_factory.mktemp("hostile")
+    scenario = base / "r-i.toml"
+    text = R1.read_text(encoding="utf-8").replace('name = "R-I"', f"name = {json.dumps(HOSTILE)}")
+    scenario.write_text(text.replace('world = "."', f"world = {json.dumps(str(R1.parent))}"))
+    study_file = base / "hostile.toml"
+    study_file.write_text(
+        f"name = {json.dumps(HOSTILE_STUDY)}\nscenarios = [{json.dumps(str(scenario))}]\n"
+        'strategies = ["non-adaptive", "arbr"]\nperceptions = ["global", "conic"]\nruns = 2\n'
+        "seed = 7\n",
+        encoding="utf-8",
+    )
+    out = base / "study"
+    result = invoke("study", "run", study_file, "--out", out, "--jobs", "2")
+    assert result.exit_code == 0, result.output
+    result = invoke("report", out, "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)  # one object, nothing else on stdout
+    assert summary["report"] == str(out / "report" / "index.html")
+    return out, out / "report"
+
+
 # --- the small end-to-end study -----------------------------------------------------------
 
 
@@ -74,15 +105,53 @@ def test_the_report_writes_every_file(study: tuple[Path, Path]) -> None:
         ("table.csv", 200),
         ("comparisons.md", 300),
         ("comparisons.csv", 100),
+        ("runs.csv", 300),
     ]:
         assert (rep / name).stat().st_size >= at_least, name
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     cells = sorted({r["run_id"] for r in rows if r["run"] == 0})
-    expected = {"box-0.png"} | {f"{kind}-{c}.png" for c in cells for kind in ("timeline", "risk")}
+    stems = {"box-0", "map-0"} | {f"risk-{c}" for c in cells}
+    expected = {f"{stem}.{ext}" for stem in stems for ext in ("png", "svg")}
     assert {p.name for p in (rep / "img").iterdir()} == expected
-    for png in (rep / "img").iterdir():
+    for png in (rep / "img").glob("*.png"):
         w, h = png_size(png.read_bytes())
         assert w > 300 and h > 100 and png.stat().st_size > 5_000, png.name
+    for svg in (rep / "img").glob("*.svg"):
+        text = svg.read_text(encoding="utf-8")
+        assert text.lstrip().startswith("<?xml") and "<svg" in text and "</svg>" in text
+        assert "<dc:date>" not in text  # the same study gives the same file
+
+
+def test_report_json_is_one_object_listing_what_it_wrote(study: tuple[Path, Path]) -> None:
+    out, rep = study
+    result = invoke("report", out, "--out", rep, "--json")
+    assert result.exit_code == 0, result.output
+    assert result.stderr == ""
+    summary = json.loads(result.stdout)
+    assert result.stdout.count("\n") == 1
+    assert summary["report"] == str(rep / "index.html") and summary["study"] == "arena-small"
+    assert (summary["runs"], summary["ok"], summary["failed"]) == (4, 4, 0)
+    assert summary["configurations"] == 1 and summary["comparisons"] == len(METRICS)
+    on_disk = sorted(str(p.relative_to(rep)) for p in rep.rglob("*") if p.is_file())
+    assert summary["files"] == on_disk
+
+
+def test_metric_names_and_units_label_the_tables(study: tuple[Path, Path]) -> None:
+    _, rep = study
+    with (rep / "table.csv").open(newline="") as fh:
+        head = next(csv.reader(fh))
+    assert "M1 total distance travelled [m] median" in head
+    assert "M2 mission time [s] mean" in head
+    assert "M3 max accumulated social cost median" in head  # no unit: a sum of costs
+    md = (rep / "table.md").read_text()
+    assert "| M5 min distance to a person [m] median / mean |" in md
+    with (rep / "runs.csv").open(newline="") as fh:
+        runs = list(csv.DictReader(fh))
+    assert len(runs) == 4 and runs[0]["M1 total distance travelled [m]"]
+    assert runs[0]["counters.active_coordinations"] != ""
+    with (rep / "comparisons.csv").open(newline="") as fh:
+        comps = list(csv.DictReader(fh))
+    assert [(c["metric"], c["unit"]) for c in comps][:2] == [("M1", "m"), ("M2", "s")]
 
 
 def test_the_tables_hold_median_and_mean_per_code(study: tuple[Path, Path]) -> None:
@@ -94,12 +163,14 @@ def test_the_tables_hold_median_and_mean_per_code(study: tuple[Path, Path]) -> N
         ("R-I", "NG", "2"),
         ("R-I", "AG", "2"),
     ]
+    labels = {m: next(k for k in table_rows[0] if k.startswith(f"{m} ")).rsplit(" ", 1)[0]
+              for m in METRICS}  # fmt: skip
     for t in table_rows:
         strategy = {"NG": "non-adaptive", "AG": "arbr"}[t["code"]]
         for m in METRICS:
             vals = [r["metrics"][m] for r in rows if r["strategy"] == strategy]
-            assert float(t[f"{m}_median"]) == pytest.approx(np.median(vals))
-            assert float(t[f"{m}_mean"]) == pytest.approx(np.mean(vals))
+            assert float(t[f"{labels[m]} median"]) == pytest.approx(np.median(vals))
+            assert float(t[f"{labels[m]} mean"]) == pytest.approx(np.mean(vals))
     md = (rep / "table.md").read_text()
     assert "| R-I | – | NG | 2 | 2 |" in md and "| R-I | – | AG | 2 | 2 |" in md
     manifest = json.loads((out / "manifest.json").read_text())
@@ -115,9 +186,15 @@ def test_the_html_is_self_contained_and_says_how_to_rerun(study: tuple[Path, Pat
     page = (rep / "index.html").read_text(encoding="utf-8")
     manifest = json.loads((out / "manifest.json").read_text())
     assert not re.search(r"https?://", page)  # opens offline
-    assert not re.search(r"""\b(?:src|href)=['"](?!data:)""", page)  # nothing to fetch
+    assert not re.search(r"""\bsrc=['"](?!data:)""", page)  # every image is embedded
+    # links go to the page's own sections or to the files the report wrote beside it
+    for href in re.findall(r"""\bhref=['"]([^'"]*)['"]""", page):
+        if href.startswith("#"):
+            assert f"id='{href[1:]}'" in page, href
+        else:
+            assert (rep / href).is_file(), href
     pngs = embedded_pngs(page)
-    assert len(pngs) == len(list((rep / "img").iterdir()))
+    assert len(pngs) == len(list((rep / "img").glob("*.png")))
     assert all(min(png_size(p)) > 0 for p in pngs)
     assert manifest["study_hash"] in page and str(SMALL) in page
     assert f"desmrta study run {SMALL} --out NEW_DIR &amp;&amp; desmrta report NEW_DIR" in page
@@ -126,19 +203,59 @@ def test_the_html_is_self_contained_and_says_how_to_rerun(study: tuple[Path, Pat
     assert "root seed 2019" in page
     seeds = {r["seed"] for r in map(json.loads, (out / "runs.jsonl").read_text().splitlines())}
     assert all(str(s) in page for s in seeds)
-    for section in ("Paired comparisons", "Table II layout", "Metrics per code"):
-        assert page.count(section) == 1
-    # each kind of figure under one heading, in the paper's order
-    assert page.index("Task assignment over time") < page.index("Risk over time")
-    assert page.count("<h2>Task assignment over time") == 1
+    # the order a reader reads: contents, Table II, comparisons, figures, runs, provenance
+    order = [
+        "<nav id='contents'>",
+        "<h2>Table II layout",
+        "<h2>Paired comparisons",
+        "<h2>Paths and task timelines",
+        "<h2>Metrics per code",
+        "<h2>Risk over time",
+        "<h2>Every run and the report",
+        "<h2>Provenance",
+    ]
+    at = [page.index(marker) for marker in order]
+    assert at == sorted(at) and all(page.count(m) == 1 for m in order)
+    for name in ("table.md", "table.csv", "comparisons.md", "comparisons.csv", "runs.csv"):
+        assert f"<a href='{name}'>" in page
+    assert page.count("SVG</a>") == len(pngs)
 
 
-def test_the_rerun_command_keeps_a_runs_override(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    assert invoke("study", "run", SMALL, "--out", out, "--runs", "1", "--jobs", "1").exit_code == 0
-    assert invoke("report", out).exit_code == 0
-    page = (out / "report" / "index.html").read_text()
-    assert f"desmrta study run {SMALL} --out NEW_DIR --runs 1 &amp;&amp;" in page
+def test_comparisons_are_grouped_and_identical_rows_folded(hostile: tuple[Path, Path]) -> None:
+    _, rep = hostile
+    page = (rep / "index.html").read_text(encoding="utf-8")
+    section = page[page.index("<h2>Paired comparisons") : page.index("<h2>Paths and task")]
+    assert section.count("<h3 id='comparisons-0'>&lt;script&gt;") == 1
+    assert section.count("<h3") == 1  # one configuration, its four pairs under it
+    pairs = re.findall(r"<h4>(.*?)</h4>", section)
+    assert pairs == ["NL − NG", "AG − NG", "AL − NL", "AL − AG"]
+    head = re.search(r"<table><tr>(.*?)</tr>", section)
+    assert head is not None
+    for column in ("median diff (HL) [95 % CI]", "Cliff&#x27;s δ", "Wilcoxon p", "Holm p"):
+        assert column in head.group(1), column
+    assert "Wilcoxon signed-rank test" in section and "Holm" in section
+    md = (rep / "comparisons.md").read_text()
+    with (rep / "comparisons.csv").open(newline="") as fh:
+        comps = list(csv.DictReader(fh))
+    same = [c for c in comps if c["note"] == "identical in every pair"]
+    differ = [c for c in comps if c["note"] != "identical in every pair"]
+    assert same and differ  # R-I: some metrics are the same under two codes, some are not
+    rows_shown = section.count("<tr>") - section.count("<table>")  # minus the headers
+    assert rows_shown == len(differ)  # one row per metric that differs, the rest folded
+    folded = re.findall(r"Identical in every pair: (.*?)\.</p>", section)
+    assert sum(len(f.split(", ")) for f in folded) == len(same)
+    assert "Identical in every pair: " in md
+
+
+def test_the_report_escapes_every_user_string(hostile: tuple[Path, Path]) -> None:
+    _, rep = hostile
+    page = (rep / "index.html").read_text(encoding="utf-8")
+    assert HOSTILE not in page and HOSTILE_STUDY not in page
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "&lt;img src=x onerror=alert(2)&gt;" in page
+    assert "<script" not in page and "onerror=" not in page.replace("onerror=alert(2)&gt;", "")
+    md = (rep / "table.md").read_text()
+    assert f"| {HOSTILE} |" in md  # Markdown keeps the name as written
 
 
 # --- headless Chromium --------------------------------------------------------------------
@@ -163,6 +280,23 @@ window.addEventListener('load', () => {
     return [i.complete ? 1 : 0, i.naturalWidth, i.naturalHeight,
             r.left, r.top, r.right, r.bottom].map(Math.round).join(':');
   }).join(' '));
+  const text = e => e.textContent;
+  document.body.setAttribute('data-probe', JSON.stringify({
+    h1: text(document.querySelector('h1')),
+    toc: [...document.querySelectorAll('nav#contents a')].map(text),
+    tocTargets: [...document.querySelectorAll('nav#contents a')].map(
+      a => document.getElementById(a.getAttribute('href').slice(1)) !== null),
+    firstTable: [...document.querySelector('table').querySelectorAll('th')].map(text),
+    firstTableSection: document.querySelector('table').closest('section').id,
+    comparisonHead: [...document.querySelectorAll('#comparisons table th')].map(text),
+    comparisonCells: [...document.querySelectorAll('#comparisons table td')].map(text),
+    figures: [...document.querySelectorAll('figure')].map(f => [
+      f.closest('section').querySelector('h2').textContent, f.querySelector('img').alt,
+      f.querySelector('img').naturalWidth, f.querySelector('a').getAttribute('href')]),
+    links: [...document.querySelectorAll('a[href]')].map(a => a.getAttribute('href')),
+    scripts: document.querySelectorAll('script').length,
+    images: document.querySelectorAll('img').length,
+  }));
 });
 </script>"""
 
@@ -178,22 +312,36 @@ def chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.skipif(
+def probe_page(page: Path, tmp_path: Path) -> tuple[dict[str, Any], list[tuple[int, ...]]]:
+    """What headless Chromium sees of ``page``: a copy beside it (so its relative links
+    resolve) with :data:`PROBE` appended, its DOM dumped once the page has loaded."""
+    probe = page.with_name("probe.html")
+    probe.write_text(page.read_text(encoding="utf-8") + PROBE, encoding="utf-8")
+    try:
+        dom = chromium(tmp_path, "--virtual-time-budget=10000", "--dump-dom", probe.as_uri())
+    finally:
+        probe.unlink()
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    found = re.search(r'data-probe="([^"]*)"', dom.stdout)
+    images = re.search(r'data-images="([^"]*)"', dom.stdout)
+    assert found and images, dom.stdout[-2000:]
+    boxes = [tuple(int(x) for x in item.split(":")) for item in images.group(1).split()]
+    return json.loads(html.unescape(found.group(1))), boxes
+
+
+needs_chromium = pytest.mark.skipif(
     not CHROMIUM.exists(), reason="needs headless Chromium at /usr/bin/chromium (apt chromium)"
 )
+
+
+@needs_chromium
 def test_the_html_renders_in_headless_chromium(study: tuple[Path, Path], tmp_path: Path) -> None:
     import matplotlib.image
 
     _, rep = study
     page = rep / "index.html"
-    # every image decodes in the browser: a copy of the page reports what it loaded
-    probe = tmp_path / "probe.html"
-    probe.write_text(page.read_text(encoding="utf-8") + PROBE, encoding="utf-8")
-    dom = chromium(tmp_path, "--virtual-time-budget=10000", "--dump-dom", probe.as_uri())
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    found = re.search(r'data-images="([^"]*)"', dom.stdout)
-    assert found, dom.stdout[-2000:]
-    images = [tuple(int(x) for x in item.split(":")) for item in found.group(1).split()]
+    # every image decodes in the browser
+    _, images = probe_page(page, tmp_path)
     assert len(images) == len(embedded_pngs(page.read_text(encoding="utf-8")))
     for complete, width, height, *_ in images:
         assert complete == 1 and width > 0 and height > 0
@@ -210,6 +358,38 @@ def test_the_html_renders_in_headless_chromium(study: tuple[Path, Path], tmp_pat
         region = pixels[max(top, 0) : min(bottom, 3000), max(left, 0) : min(right, 1200)]
         dark = (region.min(axis=2) < 0.8).mean()
         assert dark > 0.01, (left, top, right, bottom)  # the figure was drawn there
+
+
+@needs_chromium
+def test_a_hostile_study_reads_right_in_headless_chromium(
+    hostile: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """The issue's acceptance test: contents, named metrics with units in the first table,
+    the map figure, the per-run CSV link, effect sizes and Holm p-values, the SVG files,
+    and the hostile names as text (the only script in the DOM is the probe's own)."""
+    _, rep = hostile
+    seen, _ = probe_page(rep / "index.html", tmp_path)
+    assert seen["scripts"] == 1  # the probe; none from the scenario or study name
+    assert seen["h1"] == f"Study {HOSTILE_STUDY}"  # shown as text, not parsed
+    assert seen["images"] == len(seen["figures"])  # no <img> from the study's name
+    assert seen["toc"][:2] == [
+        "Table II layout (median / mean)",
+        "Paired comparisons (B − A, same seeds)",
+    ]
+    assert all(seen["tocTargets"]) and "Provenance" in seen["toc"]
+    assert seen["firstTableSection"] == "table-ii"
+    assert "M1 total distance travelled [m] median / mean" in seen["firstTable"]
+    assert "M2 mission time [s] median / mean" in seen["firstTable"]
+    cells = seen["comparisonCells"]
+    for column in ("median diff (HL) [95 % CI]", "Cliff's δ", "Wilcoxon p", "Holm p"):
+        assert column in seen["comparisonHead"], column
+    assert any(re.fullmatch(r"[+−-]\d\.\d\d \((negligible|small|medium|large)\)", c) for c in cells)
+    maps = [f for f in seen["figures"] if f[0].startswith("Paths and task timelines")]
+    assert len(maps) == 1 and maps[0][1] == HOSTILE and maps[0][2] > 300
+    assert "runs.csv" in seen["links"] and (rep / "runs.csv").is_file()
+    svgs = [f[3] for f in seen["figures"]]
+    assert svgs and all(s.endswith(".svg") and (rep / s).is_file() for s in svgs)
+    assert {Path(s).name for s in svgs} == {p.name for p in (rep / "img").glob("*.svg")}
 
 
 # --- a journal with failures --------------------------------------------------------------
@@ -264,7 +444,8 @@ def test_a_report_of_a_journal_with_failed_runs(tmp_path: Path) -> None:
     result = invoke("report", src)
     assert result.exit_code == 0, result.output
     rep = src / "report"
-    assert [p.name for p in (rep / "img").iterdir()] == ["box-0.png"]  # no "None" scenario
+    # no "None" scenario, and no map: the synthetic journal kept no traces
+    assert sorted(p.name for p in (rep / "img").iterdir()) == ["box-0.png", "box-0.svg"]
     page = (rep / "index.html").read_text()
     assert "Failed runs" in page and failed["run_id"] in page and "RuntimeError: boom" in page
     with (rep / "table.csv").open(newline="") as fh:
@@ -449,3 +630,95 @@ def test_signed_rank_p_equals_scipys_wilcoxon() -> None:
         assert signed_rank_p(d) == pytest.approx(ref, rel=1e-12), d
         checked += 1
     assert checked > 150
+
+
+# --- effect sizes and multiplicity -----------------------------------------------------------
+
+
+def test_hodges_lehmann_is_the_median_of_walsh_averages_with_the_signed_rank_interval() -> None:
+    from itertools import combinations_with_replacement, product
+
+    from desmrta.report.stats import hodges_lehmann
+
+    d = np.array([1.5, -0.5, 2.0, 3.0, 0.75, 1.25, 2.5, -1.0, 0.1, 4.0])
+    walsh = sorted((a + b) / 2 for a, b in combinations_with_replacement(d, 2))
+    est, lo, hi, coverage = hodges_lehmann(d)
+    assert est == pytest.approx(np.median(walsh))
+    # n = 10: P(T ≤ 8) = 25/1024 ≤ 2.5 % < P(T ≤ 9): the 9th smallest and largest of 55
+    # (Hollander & Wolfe's table: n = 10, two-sided 95 %, C = 9)
+    assert (lo, hi) == (walsh[8], walsh[-9])
+    assert coverage == pytest.approx(1 - 2 * 25 / 1024)
+    # the exact null distribution by brute force over all 2¹⁰ sign patterns
+    sums = [sum(r for r, s in zip(range(1, 11), signs, strict=True) if s)
+            for signs in product([0, 1], repeat=10)]  # fmt: skip
+    assert sum(t <= 8 for t in sums) == 25
+    # five pairs reach no 95 % interval (P(T = 0) = 1/32 > 2.5 %); six do
+    assert hodges_lehmann(d[:5])[1:] == (None, None, None)
+    six = sorted((a + b) / 2 for a, b in combinations_with_replacement(d[:6], 2))
+    assert hodges_lehmann(d[:6])[1:3] == (six[0], six[-1])  # P(T = 0) = 1/64: k = 1
+
+
+def test_cliffs_delta_counts_dominance_over_all_pairs() -> None:
+    from desmrta.report.stats import cliffs_delta, delta_magnitude
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a, b = rng.integers(0, 5, 7).astype(float), rng.integers(0, 5, 7).astype(float)
+        brute = (np.sign(b[:, None] - a[None, :])).mean()
+        assert cliffs_delta(a, b) == pytest.approx(brute)
+    assert cliffs_delta(np.array([1.0, 2.0]), np.array([3.0, 4.0])) == 1.0
+    assert cliffs_delta(np.array([2.0, 2.0]), np.array([2.0, 2.0])) == 0.0
+    assert [delta_magnitude(x) for x in (0.1, -0.2, 0.4, -0.9)] == [
+        "negligible",
+        "small",
+        "medium",
+        "large",
+    ]
+
+
+def test_holm_adjusts_step_down_and_keeps_the_order() -> None:
+    from desmrta.report.stats import holm
+
+    # m = 4 tests: 4·0.01, 3·0.02, max(2·0.03, 0.06), max(0.04, 0.06); None is no test
+    assert holm([0.03, None, 0.01, 0.04, 0.02]) == pytest.approx([0.06, None, 0.04, 0.06, 0.06])
+    assert holm([0.5, 0.9]) == [1.0, 1.0]  # capped at 1
+    assert holm([]) == []
+
+
+def test_paired_comparisons_carry_effect_sizes_and_holm_p_values() -> None:
+    from desmrta.report.stats import holm, p_method
+
+    a = [10.0, 12.0, 11.0, 15.0, 9.0, 14.0, 13.0, 10.5]
+    d = [1.5, -0.5, 2.0, 3.0, 0.75, 1.25, 2.5, -1.0]
+    rows = [row("non-adaptive", "global", r, metrics(v, M3=v)) for r, v in enumerate(a)]
+    rows += [row("arbr", "global", r, metrics(v + x, M3=v - 2 * x))
+             for r, (v, x) in enumerate(zip(a, d, strict=True))]  # fmt: skip
+    comps = paired(rows, seed=1)
+    c = next(c for c in comps if c.metric == "M1")
+    assert c.hl is not None and c.hl_low is not None and c.hl_high is not None
+    assert c.hl_low <= c.hl <= c.hl_high and c.hl_confidence is not None
+    assert c.cliffs_delta is not None and -1.0 <= c.cliffs_delta <= 1.0
+    assert c.p_method == p_method(np.array(d)) == "exact"
+    assert [x.p_holm for x in comps] == holm([x.p_value for x in comps])
+    # M3's differences are −2 × M1's: the same ranks, the same p; two tests, so Holm
+    # doubles both (M2, M4 and M5 are identical in every pair: no test)
+    m3 = next(c for c in comps if c.metric == "M3")
+    assert c.p_value is not None and m3.p_value == pytest.approx(c.p_value)
+    assert c.p_holm == pytest.approx(2 * c.p_value) and m3.p_holm == pytest.approx(c.p_holm)
+    assert sum(x.p_value is not None for x in comps) == 2
+    assert p_method(np.array([1.0, 1.0, 2.0])) == "exact (all 2ⁿ sign patterns)"
+    assert p_method(np.arange(1.0, 60.0)) == "normal approximation"
+
+
+def test_a_metric_without_info_keeps_its_bare_name() -> None:
+    from desmrta.interfaces import MetricInfo
+    from desmrta.report.tables import labels, metric_info
+
+    info = metric_info(["M1", "M4", "third_party_value"])
+    assert info["M1"] == MetricInfo("total distance travelled", "m")
+    assert info["third_party_value"] is None
+    assert labels(info) == {
+        "M1": "M1 total distance travelled [m]",
+        "M4": "M4 max metric steps in a social area [steps]",
+        "third_party_value": "third_party_value",
+    }

@@ -67,9 +67,15 @@ def run(
 @click.command()
 @click.argument("study_dir", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), help="report folder (default DIR/report)")
-def report(study_dir: Path, out: Path | None) -> None:
+@click.option("--json", "as_json", is_flag=True, help="print exactly one JSON object on stdout")
+def report(study_dir: Path, out: Path | None, as_json: bool) -> None:
     """Write the report of the study in STUDY_DIR: tables, figures and index.html."""
     from desmrta.report.build import build_report
 
-    target = build_report(study_dir, out)
-    click.echo(f"report written to {target / 'index.html'}", err=True)
+    summary = build_report(study_dir, out)
+    if as_json:
+        from desmrta.api import dumps_record
+
+        click.echo(dumps_record(summary.to_dict()))
+        return
+    click.echo(f"report written to {summary.out / 'index.html'}", err=True)

@@ -1,5 +1,7 @@
-"""The report's figures (matplotlib, Agg): box plots (the paper's Figs. 5 and 8), task
-timelines with waiting periods (Figs. 6 and 9) and risk over time (Fig. 7)."""
+"""The report's figures (matplotlib, Agg), each written as PNG (embedded in the page) and
+SVG (linked, for a paper): box plots (the paper's Figs. 5 and 8), maps of the driven and
+walked paths with the task timelines under them (Figs. 2–4, 6 and 9) and risk over time
+(Fig. 7)."""
 
 from __future__ import annotations
 
@@ -8,15 +10,24 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from desmrta.report.stats import METRICS, code, code_order
+import numpy as np
 
-LABELS = {
-    "M1": "M1 distance [m]",
-    "M2": "M2 mission time [s]",
-    "M3": "M3 max accumulated social cost",
-    "M4": "M4 max steps in social areas",
-    "M5": "M5 min distance to a person [m]",
+from desmrta.outputs import atomic_path
+from desmrta.report.stats import code, code_order
+
+#: box plots draw every run as a point below this many runs per box
+POINTS_BELOW = 10
+#: font sizes in points: a figure shown at its natural width reads like the page's text
+FONT: dict[str, Any] = {
+    "font.size": 10,
+    "axes.titlesize": 10,
+    "axes.labelsize": 10,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+    "legend.fontsize": 8,
+    "figure.titlesize": 11,
 }
+DPI = 110
 
 
 def _plt() -> Any:
@@ -25,58 +36,124 @@ def _plt() -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rc: Any = plt.rcParams  # typed by literal keys, which a settings table is not
+    rc.update(FONT)
+    # text stays text in the SVG (searchable, editable), not paths
+    rc["svg.fonttype"] = "none"
+    # fixed element ids: the same study gives the same SVG
+    rc["svg.hashsalt"] = "desmrta"
     return plt
 
 
-def boxplots(scenario: str, rows: Sequence[Mapping[str, Any]], png: Path) -> None:
-    """One panel per metric, one box per code, for one scenario."""
+def save(fig: Any, png: Path) -> list[Path]:
+    """Write ``fig`` as ``png`` and as the SVG beside it; returns both paths."""
+    plt = _plt()
+    svg = png.with_suffix(".svg")
+    try:
+        with atomic_path(png) as tmp:
+            fig.savefig(tmp, dpi=DPI)
+        with atomic_path(svg) as tmp:
+            # no creation date in the SVG: the same study gives the same file
+            fig.savefig(tmp, metadata={"Date": None})
+    finally:
+        plt.close(fig)
+    return [png, svg]
+
+
+def boxplots(
+    title: str, rows: Sequence[Mapping[str, Any]], labels: Mapping[str, str], png: Path
+) -> list[Path]:
+    """One panel per metric, one box per code, for one configuration; with fewer than
+    :data:`POINTS_BELOW` runs in a box each run is drawn as a point over it."""
     plt = _plt()
     by_code: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         if r.get("status") == "ok":
             by_code[code(r["strategy"], r["perception"])].append(r)
     codes = sorted(by_code, key=code_order)
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(3.0 * len(METRICS), 3.2))
-    for ax, m in zip(axes, METRICS, strict=True):
+    names = list(labels)
+    cols = min(len(names), 3)
+    nrows = -(-len(names) // cols)
+    fig_w, fig_h = 4.2 * cols, 3.3 * nrows + 0.4
+    fig, axes = plt.subplots(nrows, cols, figsize=(fig_w, fig_h), squeeze=False, dpi=DPI)
+    for ax in axes.flat[len(names) :]:
+        ax.set_visible(False)
+    for ax, m in zip(axes.flat, names, strict=False):
         data = [
             [v for v in (r["metrics"].get(m) for r in by_code[c]) if v is not None] for c in codes
         ]
-        ax.boxplot(data, tick_labels=codes, medianprops={"color": "red"})
-        ax.set_title(LABELS[m], fontsize=8)
-        ax.tick_params(labelsize=7)
-    fig.suptitle(f"{scenario}: {len(rows)} runs", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+        ax.boxplot(data, tick_labels=codes, medianprops={"color": "red"}, showfliers=False)
+        for k, vals in enumerate(data):
+            if 0 < len(vals) < POINTS_BELOW:
+                # spread evenly, not at random: the same study draws the same figure
+                offsets = np.linspace(-0.12, 0.12, len(vals)) if len(vals) > 1 else [0.0]
+                ax.scatter(k + 1 + np.asarray(offsets), vals, s=14, color="black", zorder=3)
+        ax.set_title(_wrap(labels[m]))
+    fig.suptitle(f"{title}: {len(rows)} runs")
+    # fixed margins (inches), room for two-line panel titles: tight_layout's extra pass
+    # cost as much as drawing the figure
+    inches(fig, fig_w, fig_h, left=0.8, right=0.15, top=1.0, bottom=0.45, gap_h=0.85, gap_v=1.0)
+    return save(fig, png)
 
 
-def timeline(
-    title: str, record: Mapping[str, Any], trace: Sequence[Mapping[str, Any]], png: Path
+def inches(
+    fig: Any,
+    w: float,
+    h: float,
+    *,
+    left: float,
+    right: float,
+    top: float,
+    bottom: float,
+    gap_h: float = 0.0,
+    gap_v: float = 0.0,
 ) -> None:
-    """Which task each robot drives to over time; waiting periods in yellow."""
+    """Margins and gaps between panels in inches, for a figure ``w`` × ``h`` inches."""
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    panel_w = (w - left - right - gap_h * (cols - 1)) / cols
+    panel_h = (h - top - bottom - gap_v * (rows - 1)) / rows
+    fig.subplots_adjust(
+        left=left / w,
+        right=1 - right / w,
+        top=1 - top / h,
+        bottom=bottom / h,
+        wspace=gap_h / panel_w,
+        hspace=gap_v / panel_h,
+    )
+
+
+def _wrap(text: str, width: int = 34) -> str:
+    """Break a long label onto two lines at a space (panel titles are narrow)."""
+    if len(text) <= width or " " not in text:
+        return text
+    cut = text.rfind(" ", 0, width)
+    cut = cut if cut > 0 else text.find(" ")
+    return text[:cut] + "\n" + text[cut + 1 :]
+
+
+def draw_timeline(
+    ax: Any, record: Mapping[str, Any], trace: Sequence[Mapping[str, Any]], title: str
+) -> None:
+    """Which task each robot drives to over time into ``ax``; waiting periods in yellow."""
     plt = _plt()
     robots = [r["id"] for r in record.get("robots", [])]
     tasks = [t["id"] for t in record.get("tasks", [])]
     colours = plt.get_cmap("tab10")
     segs, waits = task_segments(trace, robots, float(record.get("sim_time_s", 0.0)))
-    fig, ax = plt.subplots(figsize=(7.5, 0.6 + 0.55 * len(robots)))
     for i, rid in enumerate(robots):
         for t0, t1, task in segs[rid]:
             c = colours(tasks.index(task) % 10) if task in tasks else "grey"
             ax.barh(i, t1 - t0, left=t0, height=0.5, color=c, edgecolor="black", lw=0.3)
-            if t1 - t0 > 1.0:
-                ax.text((t0 + t1) / 2, i, task, ha="center", va="center", fontsize=6)
+            if t1 - t0 > 0.08 * max(float(record.get("sim_time_s", 1.0)), 1.0):
+                ax.text((t0 + t1) / 2, i, task, ha="center", va="center", fontsize=8)
         for t0, t1 in waits[rid]:
             ax.barh(i, max(t1 - t0, 0.05), left=t0, height=0.7, color="gold", alpha=0.8)
     m2 = record.get("metrics", {}).get("M2")
     if m2 is not None:
         ax.axvline(m2, ls="--", color="black", lw=0.8)
-    ax.set_yticks(range(len(robots)), robots, fontsize=7)
-    ax.set_xlabel("time [s]", fontsize=8)
-    ax.set_title(title, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    ax.set_yticks(range(len(robots)), robots)
+    ax.set_xlabel("time [s]  (yellow: waiting; dashed: M2)")
+    ax.set_title(title)
 
 
 def task_segments(
@@ -121,8 +198,100 @@ def task_segments(
     return segs, waits
 
 
-def risk_plot(title: str, trace: Sequence[Mapping[str, Any]], png: Path) -> bool:
-    """Risk γ over time per robot and task (raw thin, filtered thick); False if none."""
+def paths(trace: Sequence[Mapping[str, Any]], group: str) -> dict[str, list[np.ndarray]]:
+    """Per robot (``group="robots"``) or person (``"humans"``), the stretches of positions
+    the trace's ``poses`` samples hold, split where the id is absent (a person who left)."""
+    out: dict[str, list[list[tuple[float, float]]]] = defaultdict(list)
+    present: set[str] = set()
+    for e in trace:
+        if e.get("kind") != "poses":
+            continue
+        now = e.get(group) or {}
+        for pid, xy in now.items():
+            if pid not in present:
+                out[pid].append([])
+            out[pid][-1].append((float(xy[0]), float(xy[1])))
+        present = set(now)
+    return {pid: [np.asarray(s) for s in stretches] for pid, stretches in out.items()}
+
+
+def map_figure(
+    title: str,
+    world: Any,
+    runs: Sequence[tuple[str, Mapping[str, Any], Sequence[Mapping[str, Any]]]],
+    png: Path,
+) -> list[Path]:
+    """For one configuration, per code: the world with the robots' driven paths (colour
+    per robot, ○ start, □ end) and the people's walked paths (grey), and that run's task
+    timeline under it. ``runs`` is (caption, record, trace) per code; ``world`` may be
+    ``None`` (its file is gone), then the paths are drawn on white."""
+    from desmrta.draw import draw_map
+
+    plt = _plt()
+    cols = min(len(runs), 2)
+    blocks = -(-len(runs) // cols)
+    if world is not None:
+        b = world.bounds
+        aspect = (b[3] - b[1] + 1.0) / max(b[2] - b[0] + 1.0, 1e-9)
+    else:
+        aspect = 0.75
+    width = 6.0
+    map_h = min(max(width * aspect, 1.8), 6.0)
+    robots_n = max(len(r[1].get("robots", [])) for r in runs)
+    line_h = 0.9 + 0.35 * robots_n
+    ratios = [map_h, line_h] * blocks
+    gap = 0.85  # inches between rows: an axis label and the next title
+    fig_w, fig_h = width * cols, sum(ratios) + gap * (len(ratios) - 1) + 1.0
+    fig, axes = plt.subplots(
+        2 * blocks,
+        cols,
+        figsize=(fig_w, fig_h),
+        gridspec_kw={"height_ratios": ratios},
+        squeeze=False,
+        dpi=DPI,
+    )
+    colours = plt.get_cmap("tab10")
+    for k in range(blocks * cols):
+        top, bottom = axes[2 * (k // cols), k % cols], axes[2 * (k // cols) + 1, k % cols]
+        if k >= len(runs):
+            top.set_visible(False)
+            bottom.set_visible(False)
+            continue
+        caption, record, trace = runs[k]
+        if world is not None:
+            draw_map(top, world, names=False)
+            b = world.bounds
+            top.set_xlim(b[0] - 0.3, b[2] + 0.3)
+            top.set_ylim(b[1] - 0.3, b[3] + 0.3)
+        for stretches in paths(trace, "humans").values():
+            for s in stretches:
+                top.plot(s[:, 0], s[:, 1], color="0.45", lw=0.8, zorder=8)
+        robot_ids = [r["id"] for r in record.get("robots", [])]
+        for pid, stretches in paths(trace, "robots").items():
+            c = colours(robot_ids.index(pid) % 10 if pid in robot_ids else 9)
+            for s in stretches:
+                top.plot(s[:, 0], s[:, 1], color=c, lw=1.8, zorder=9, label=pid)
+                top.plot(*s[0], "o", color=c, ms=5, zorder=10)
+                top.plot(*s[-1], "s", color=c, ms=5, zorder=10)
+        top.plot([], [], color="0.45", lw=0.8, label="people")
+        handles, names = top.get_legend_handles_labels()
+        unique = dict(zip(names, handles, strict=True))
+        top.legend(unique.values(), unique.keys(), loc="upper right", framealpha=0.85)
+        top.set_aspect("equal")
+        top.set_title(caption)
+        top.set_xlabel("x [m]")
+        top.set_ylabel("y [m]")
+        draw_timeline(bottom, record, trace, "")
+    fig.suptitle(title)
+    # fixed margins in inches instead of tight_layout: its extra layout pass was a fifth
+    # of the figure's time, and this layout's labels are known
+    inches(fig, fig_w, fig_h, left=0.75, right=0.15, top=0.55, bottom=0.55, gap_h=0.9,
+           gap_v=gap)  # fmt: skip
+    return save(fig, png)
+
+
+def risk_plot(title: str, trace: Sequence[Mapping[str, Any]], png: Path) -> list[Path]:
+    """Risk γ over time per robot and task (raw thin, filtered thick); [] if none."""
     series: dict[str, dict[str, list[tuple[float, float, float | None]]]] = defaultdict(
         lambda: defaultdict(list)
     )
@@ -130,28 +299,30 @@ def risk_plot(title: str, trace: Sequence[Mapping[str, Any]], png: Path) -> bool
         if e.get("kind") == "risk":
             series[e["robot"]][e["task"]].append((e["t"], e["gamma"], e.get("filtered")))
     if not series:
-        return False
+        return []
     plt = _plt()
     robots = sorted(series)
-    fig, axes = plt.subplots(len(robots), 1, figsize=(7.5, 2.0 * len(robots)), squeeze=False)
+    tasks = sorted({task for per in series.values() for task in per})
+    fig, axes = plt.subplots(
+        len(robots), 1, figsize=(8.0, 2.0 * len(robots) + 1.0), squeeze=False, dpi=DPI
+    )
     colours = plt.get_cmap("tab10")
     for ax, rid in zip(axes[:, 0], robots, strict=True):
-        for j, (task, pts) in enumerate(sorted(series[rid].items())):
+        for task, pts in sorted(series[rid].items()):
+            # one colour per task across the robots, so one legend serves the figure
+            c = colours(tasks.index(task) % 10)
             ts = [p[0] for p in pts]
-            ax.plot(ts, [p[1] for p in pts], color=colours(j % 10), lw=0.6, alpha=0.6)
+            ax.plot(ts, [p[1] for p in pts], color=c, lw=0.6, alpha=0.6)
             if any(p[2] is not None for p in pts):
-                ax.plot(ts, [p[2] for p in pts], color=colours(j % 10), lw=1.6, label=task)
-            else:
-                ax.plot([], [], color=colours(j % 10), label=task)
+                ax.plot(ts, [p[2] for p in pts], color=c, lw=1.6)
         rebids = [e["t"] for e in trace if e.get("kind") == "rbrt" and e.get("robot") == rid]
         for t in rebids:
             ax.axvline(t, color="red", lw=0.6, ls=":")
-        ax.set_ylabel(f"{rid} risk γ", fontsize=7)
-        ax.legend(fontsize=6, loc="upper right")
-        ax.tick_params(labelsize=7)
-    axes[-1, 0].set_xlabel("time [s]  (thin: raw, thick: filtered, red: rebid)", fontsize=7)
-    fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return True
+        ax.set_ylabel(f"{rid} risk γ")
+    handles = [plt.Line2D([], [], color=colours(k % 10), lw=1.6) for k in range(len(tasks))]
+    fig.legend(handles, tasks, loc="upper right", ncols=min(len(tasks), 6))
+    axes[-1, 0].set_xlabel("time [s]  (thin: raw, thick: filtered, red: rebid)")
+    fig.suptitle(title, x=0.02, ha="left")
+    inches(fig, 8.0, 2.0 * len(robots) + 1.0, left=0.85, right=0.15, top=0.7, bottom=0.55,
+           gap_v=0.35)  # fmt: skip
+    return save(fig, png)

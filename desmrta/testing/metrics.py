@@ -57,9 +57,10 @@ def check_metric(metric: Any, name: str = "metric-under-check", *, provider: str
     """Check a :class:`~desmrta.interfaces.Metric`.
 
     Verifies ``Params``; that ``names`` is a non-empty tuple of distinct non-empty strings;
-    and that ``compute`` on small synthetic runs (two robots; two people, one leaving
-    half-way; no people; an unfinished run) returns a mapping with exactly those keys whose
-    values are numbers or None, without modifying its inputs, deterministically.
+    that ``info``, if declared, gives some of them a title and a unit; and that ``compute``
+    on small synthetic runs (two robots; two people, one leaving half-way; no people; an
+    unfinished run) returns a mapping with exactly those keys whose values are numbers or
+    None, without modifying its inputs, deterministically.
 
     Raises:
         ConformanceError: the first thing that failed.
@@ -71,6 +72,14 @@ def check_metric(metric: Any, name: str = "metric-under-check", *, provider: str
         s.fail(f"names is {names!r}: expected a non-empty tuple of value names")
     if not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
         s.fail(f"names {names!r} must be distinct non-empty strings")
+    info = getattr(metric, "info", None)
+    if info is not None:
+        if not isinstance(info, Mapping) or not set(info) <= set(names):
+            s.fail(f"info must map some of the names {names} to MetricInfo, found {info!r}")
+        for key, value in info.items():
+            title, unit = getattr(value, "title", None), getattr(value, "unit", None)
+            if not isinstance(title, str) or not title or not isinstance(unit, str):
+                s.fail(f"info[{key!r}] is {value!r}: expected MetricInfo(title, unit)")
     compute = s.method(metric, "compute", "the metric")
     for humans, finished in ((2, True), (0, True), (1, False)):
         inputs = _metric_inputs(humans, finished)

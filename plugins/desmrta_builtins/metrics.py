@@ -7,12 +7,13 @@ up to is not penalised.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import MetricInputs
+from desmrta.interfaces import MetricInfo, MetricInputs
 from desmrta.registry import Registry
 from desmrta.social import costmap_values
 
@@ -20,6 +21,16 @@ from desmrta.social import costmap_values
 class PaperMetrics:
     Params = None
     names = ("M1", "M2", "M3", "M4", "M5")
+    info: Mapping[str, MetricInfo] = MappingProxyType(
+        {
+            "M1": MetricInfo("total distance travelled", "m"),
+            "M2": MetricInfo("mission time", "s"),
+            # a sum of costmap values (amplitude 254, as a ROS costmap's) over metric steps
+            "M3": MetricInfo("max accumulated social cost"),
+            "M4": MetricInfo("max metric steps in a social area", "steps"),
+            "M5": MetricInfo("min distance to a person", "m"),
+        }
+    )
 
     def compute(self, inputs: MetricInputs) -> Mapping[str, float | int | None]:
         m1 = float(inputs.distance_m.sum())
