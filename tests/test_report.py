@@ -722,3 +722,23 @@ def test_a_metric_without_info_keeps_its_bare_name() -> None:
         "M4": "M4 max metric steps in a social area [steps]",
         "third_party_value": "third_party_value",
     }
+
+
+def test_a_study_whose_scenario_files_are_gone_still_gets_its_maps(
+    study: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """The journal names the scenario file the world came from; moved to a machine without
+    it, the report draws the paths on white and says why."""
+    out, _ = study
+    moved = tmp_path / "moved"
+    shutil.copytree(out, moved, ignore=shutil.ignore_patterns("report"))
+    journal = moved / "runs.jsonl"
+    rows = [json.loads(line) for line in journal.read_text().splitlines()]
+    for r in rows:
+        r["scenario_file"] = str(tmp_path / "gone" / "r-i.toml")
+    journal.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    result = invoke("report", moved)
+    assert result.exit_code == 0, result.output
+    page = (moved / "report" / "index.html").read_text()
+    assert "R-I (world not drawn: the scenario file is gone)" in page
+    assert (moved / "report" / "img" / "map-0.svg").is_file()
