@@ -251,6 +251,8 @@ def map_figure(
         dpi=DPI,
     )
     colours = plt.get_cmap("tab10")
+    # one legend for the figure, above the panels: inside a map it hid robots at its edge
+    legend: dict[str, Any] = {}
     for k in range(blocks * cols):
         top, bottom = axes[2 * (k // cols), k % cols], axes[2 * (k // cols) + 1, k % cols]
         if k >= len(runs):
@@ -273,19 +275,20 @@ def map_figure(
                 top.plot(s[:, 0], s[:, 1], color=c, lw=1.8, zorder=9, label=pid)
                 top.plot(*s[0], "o", color=c, ms=5, zorder=10)
                 top.plot(*s[-1], "s", color=c, ms=5, zorder=10)
-        top.plot([], [], color="0.45", lw=0.8, label="people")
         handles, names = top.get_legend_handles_labels()
-        unique = dict(zip(names, handles, strict=True))
-        top.legend(unique.values(), unique.keys(), loc="upper right", framealpha=0.85)
+        legend.update(zip(names, handles, strict=True))
         top.set_aspect("equal")
         top.set_title(caption)
         top.set_xlabel("x [m]")
         top.set_ylabel("y [m]")
         draw_timeline(bottom, record, trace, "")
-    fig.suptitle(title)
+    (people,) = axes[0, 0].plot([], [], color="0.45", lw=0.8)
+    legend["people"] = people
+    fig.legend(legend.values(), legend.keys(), loc="upper right", ncols=len(legend))
+    fig.suptitle(title, x=0.02, ha="left")
     # fixed margins in inches instead of tight_layout: its extra layout pass was a fifth
     # of the figure's time, and this layout's labels are known
-    inches(fig, fig_w, fig_h, left=0.75, right=0.15, top=0.55, bottom=0.55, gap_h=0.9,
+    inches(fig, fig_w, fig_h, left=0.75, right=0.15, top=0.7, bottom=0.55, gap_h=0.9,
            gap_v=gap)  # fmt: skip
     return save(fig, png)
 
