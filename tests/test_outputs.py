@@ -90,3 +90,12 @@ def test_world_show_png_onto_a_folder_is_a_user_error(tmp_path: Path) -> None:
     assert f"error: {target}: --png: cannot write: Is a directory" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["map.png"]  # no temporary left
     assert list(target.iterdir()) == []
+
+
+def test_an_exported_recording_follows_the_umask(umask: int, tmp_path: Path) -> None:
+    from desmrta.recorded import export_csv, read_eth_ucy
+
+    eth = ROOT / "tests" / "data" / "eth-ucy" / "eth-excerpt.txt"
+    export_csv(read_eth_ucy(eth), tmp_path / "eth.csv")
+    assert mode(tmp_path / "eth.csv") == 0o666 & ~umask
+    assert [p.name for p in tmp_path.iterdir()] == ["eth.csv"]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from desmrta.errors import UserError
 from desmrta.interfaces import Trajectory
+from desmrta.outputs import write_atomic
 from desmrta.recorded.table import SampleTable
 
 CSV_COLUMNS = ("t", "id", "x", "y")
@@ -186,4 +187,4 @@ def export_csv(trajectories: Sequence[Trajectory], path: str | Path) -> None:
             rows.append((tj, k, pid, x, y))
     rows.sort(key=lambda r: (r[0], r[1]))
     text = "".join(f"{t!r},{pid},{x!r},{y!r}\n" for t, _, pid, x, y in rows)
-    Path(path).write_text(",".join(CSV_COLUMNS) + "\n" + text, encoding="utf-8")
+    write_atomic(path, ",".join(CSV_COLUMNS) + "\n" + text)
