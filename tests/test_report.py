@@ -742,3 +742,20 @@ def test_a_study_whose_scenario_files_are_gone_still_gets_its_maps(
     page = (moved / "report" / "index.html").read_text()
     assert "R-I (world not drawn: the scenario file is gone)" in page
     assert (moved / "report" / "img" / "map-0.svg").is_file()
+
+
+def test_figures_come_in_the_order_of_table_ii(tmp_path: Path) -> None:
+    src = tmp_path / "study"
+    src.mkdir()
+    (src / "manifest.json").write_text(json.dumps({"study_name": "order", "root_seed": 1}))
+    rows = [row("non-adaptive", "global", r, metrics(1.0 + r), scenario="Zeta") for r in range(2)]
+    rows += [row("non-adaptive", "global", r, metrics(2.0), scenario="Alpha") for r in range(2)]
+    for k, r in enumerate(rows):
+        r["index"] = k  # the study ran Zeta first
+    (src / "runs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert invoke("report", src).exit_code == 0
+    page = (src / "report" / "index.html").read_text()
+    table = page[page.index("<h2>Table II") : page.index("<h2>Paired")]
+    figs = page[page.index("<h2>Metrics per code") :]
+    assert table.index(">Alpha<") < table.index(">Zeta<")
+    assert figs.index("alt='Alpha'") < figs.index("alt='Zeta'")

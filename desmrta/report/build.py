@@ -131,12 +131,13 @@ def _params(row: dict[str, Any]) -> str:
 
 
 def _configurations(rows: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """The ok runs by configuration (scenario, params), in the order of the study."""
+    """The ok runs by configuration (scenario, params), in the tables' order (by name), so
+    the figures come in the order of Table II and the comparisons."""
     by: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in sorted(rows, key=lambda r: int(r["index"])):
         if r.get("status") == "ok" and r.get("scenario") is not None:
             by[(str(r["scenario"]), _params(r))].append(r)
-    return by
+    return dict(sorted(by.items()))
 
 
 class _Box(NamedTuple):
