@@ -137,6 +137,25 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Result]:
     return out, result
 
 
+def test_a_grid_over_the_tracking_backend_runs_both_filters(tmp_path: Path) -> None:
+    """tracking.backend is a grid key like any field: the two cells share their seeds and
+    agree (filterpy's filters are the batched tracker's reference)."""
+    study = tmp_path / "backends.toml"
+    study.write_text(
+        f'scenarios = ["{R1}"]\nstrategies = ["arbr"]\nperceptions = ["conic"]\nruns = 1\n'
+        '[grid]\n"tracking.backend" = ["batched", "filterpy"]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    result = invoke("study", "run", study, "--out", out, "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    rows, _ = read_rows(out / "runs.jsonl")
+    by = {r["params"]["tracking.backend"]: r for r in rows}
+    assert sorted(by) == ["batched", "filterpy"] and all(r["status"] == "ok" for r in rows)
+    assert by["batched"]["seed"] == by["filterpy"]["seed"]
+    assert by["batched"]["metrics"] == by["filterpy"]["metrics"]
+
+
 # --- the journal, the manifest, the parquet file --------------------------------------------
 
 

@@ -9,11 +9,12 @@ metrics over every sample at which the robot holds a task, moving or not.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from types import MappingProxyType
 
 import numpy as np
 
 from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray, Metric, MetricInputs
+from desmrta.interfaces import BoolArray, FloatArray, Metric, MetricInfo, MetricInputs
 from desmrta.registry import Registry
 from desmrta.social import costmap_values
 
@@ -24,6 +25,19 @@ _CHUNK_ELEMENTS = 2_000_000
 class PaperMetrics:
     Params = None
     names = ("M1", "M2", "M3", "M4", "M5", "M3_held", "M4_held", "M5_held")
+    info: Mapping[str, MetricInfo] = MappingProxyType(
+        {
+            "M1": MetricInfo("total distance travelled", "m"),
+            "M2": MetricInfo("mission time", "s"),
+            # a sum of costmap values (the ROS proxemic layer's, peak 77) over metric steps
+            "M3": MetricInfo("max accumulated social cost"),
+            "M4": MetricInfo("max metric steps in a social area", "steps"),
+            "M5": MetricInfo("min distance to a person", "m"),
+            "M3_held": MetricInfo("max accumulated social cost, robots holding a task"),
+            "M4_held": MetricInfo("max steps in a social area, robots holding a task", "steps"),
+            "M5_held": MetricInfo("min distance to a person, robots holding a task", "m"),
+        }
+    )
 
     def compute(self, inputs: MetricInputs) -> Mapping[str, float | int | None]:
         m1 = float(inputs.distance_m.sum())
