@@ -16,11 +16,15 @@ from typing import Any
 import numpy as np
 import pytest
 from click.testing import CliRunner, Result
+from desmrta_builtins.metrics import PaperMetrics
 from scipy.stats import wilcoxon
 
 from desmrta.cli.main import cli
 from desmrta.report.figures import task_segments
 from desmrta.report.stats import METRICS, MIN_PAIRS, paired, table
+
+#: every value the built-in metric reports (the report tabulates each)
+PAPER = PaperMetrics.names
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "studies" / "arena-small.toml"
@@ -131,7 +135,7 @@ def test_report_json_is_one_object_listing_what_it_wrote(study: tuple[Path, Path
     assert result.stdout.count("\n") == 1
     assert summary["report"] == str(rep / "index.html") and summary["study"] == "arena-small"
     assert (summary["runs"], summary["ok"], summary["failed"]) == (4, 4, 0)
-    assert summary["configurations"] == 1 and summary["comparisons"] == len(METRICS)
+    assert summary["configurations"] == 1 and summary["comparisons"] == len(PAPER)
     on_disk = sorted(str(p.relative_to(rep)) for p in rep.rglob("*") if p.is_file())
     assert summary["files"] == on_disk
 
@@ -164,10 +168,10 @@ def test_the_tables_hold_median_and_mean_per_code(study: tuple[Path, Path]) -> N
         ("R-I", "AG", "2"),
     ]
     labels = {m: next(k for k in table_rows[0] if k.startswith(f"{m} ")).rsplit(" ", 1)[0]
-              for m in METRICS}  # fmt: skip
+              for m in PAPER}  # fmt: skip
     for t in table_rows:
         strategy = {"NG": "non-adaptive", "AG": "arbr"}[t["code"]]
-        for m in METRICS:
+        for m in PAPER:
             vals = [r["metrics"][m] for r in rows if r["strategy"] == strategy]
             assert float(t[f"{labels[m]} median"]) == pytest.approx(np.median(vals))
             assert float(t[f"{labels[m]} mean"]) == pytest.approx(np.mean(vals))
@@ -177,7 +181,7 @@ def test_the_tables_hold_median_and_mean_per_code(study: tuple[Path, Path]) -> N
     assert manifest["study_hash"] in md  # the tables say where they come from
     with (rep / "comparisons.csv").open(newline="") as fh:
         comps = list(csv.DictReader(fh))
-    assert [(c["a"], c["b"], c["metric"]) for c in comps] == [("NG", "AG", m) for m in METRICS]
+    assert [(c["a"], c["b"], c["metric"]) for c in comps] == [("NG", "AG", m) for m in PAPER]
     assert all(c["pairs"] == "2" and c["note"] for c in comps)  # 2 pairs: always flagged
 
 
@@ -425,7 +429,7 @@ def row(
 
 
 def metrics(m1: float, **rest: float | None) -> dict[str, float | None]:
-    out: dict[str, float | None] = dict.fromkeys(METRICS, 1.0)
+    out: dict[str, float | None] = dict.fromkeys(PAPER, 1.0)
     out["M1"] = m1
     out.update(rest)
     return out
@@ -539,7 +543,7 @@ def test_only_codes_that_differ_in_one_factor_are_compared() -> None:
     ]  # fmt: skip
     pairs = sorted({(c.a, c.b) for c in paired(rows)})
     assert pairs == [("AG", "AL"), ("NG", "AG"), ("NG", "NL"), ("NL", "AL")]
-    assert len(paired(rows)) == 4 * len(METRICS)
+    assert len(paired(rows)) == 4 * len(METRICS)  # paired's default: M1–M5
 
 
 def test_a_cell_without_a_scoped_grid_key_is_compared_with_each_of_its_values() -> None:

@@ -33,9 +33,9 @@ class PaperMetrics:
             "M3": MetricInfo("max accumulated social cost"),
             "M4": MetricInfo("max metric steps in a social area", "steps"),
             "M5": MetricInfo("min distance to a person", "m"),
-            "M3_held": MetricInfo("max accumulated social cost, robots holding a task"),
-            "M4_held": MetricInfo("max steps in a social area, robots holding a task", "steps"),
-            "M5_held": MetricInfo("min distance to a person, robots holding a task", "m"),
+            "M3_held": MetricInfo("max accumulated social cost (robots holding a task)"),
+            "M4_held": MetricInfo("max steps in a social area (robots holding a task)", "steps"),
+            "M5_held": MetricInfo("min distance to a person (robots holding a task)", "m"),
         }
     )
 
