@@ -41,6 +41,7 @@ def run_scenario(
     seed: int | None = None,
     overrides: Iterable[str] = (),
     registries: Registries | None = None,
+    tracks: bool = False,
 ) -> RunOutcome:
     """Run one scenario file and return its record and trace.
 
@@ -49,6 +50,8 @@ def run_scenario(
         strategy, perception, seed: replace the file's choices.
         overrides: ``dotted.key=VALUE`` strings (``--set``).
         registries: plugins to use (default: every installed plugin).
+        tracks: sample headings and each robot's tracked people into the trace's
+            ``poses`` (for a trace that will be written: ``docs/run-record.md``).
 
     Raises:
         UserError: the scenario, its world or the overrides are wrong.
@@ -61,7 +64,7 @@ def run_scenario(
         overrides=overrides,
         registries=registries,
     )
-    return simulate(build_context(scenario, regs))
+    return simulate(build_context(scenario, regs), tracks=tracks)
 
 
 def record_sources(path: str | Path, overrides: Iterable[str] = ()) -> dict[str, str]:

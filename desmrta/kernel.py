@@ -42,6 +42,9 @@ class Run:
     strategies: list[Strategy] = field(default_factory=list)
     released: dict[str, tuple[float, float]] = field(default_factory=dict)
     counters: dict[str, int] = field(default_factory=dict)
+    #: per pose sample (rounded time): each robot's heading and tracked people, when the
+    #: run records tracks (``simulate(..., tracks=True)``)
+    samples: dict[float, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def spec(self) -> Any:
@@ -118,8 +121,16 @@ class RunOutcome:
         return self.make_trace()
 
 
-def simulate(ctx: RunContext) -> RunOutcome:
-    """Run one scenario to completion or to its time limit."""
+def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
+    """Run one scenario to completion or to its time limit.
+
+    Args:
+        ctx: the run's context.
+        tracks: also sample, every ``trace.pose_step_s``, each robot's heading and its
+            tracker's people (mean and 2 × 2 position covariance) for the trace's ``poses``
+            events. Only for runs whose trace is kept: it costs time and memory, and it
+            changes nothing else (the sampler only reads).
+    """
     spec = ctx.scenario.spec
     env = simpy.Environment()
     trace = Trace()
@@ -156,6 +167,8 @@ def simulate(ctx: RunContext) -> RunOutcome:
     if run.failure_detection and len(run.robots) > 1:
         for i in range(len(run.robots)):
             env.process(heartbeat_process(env, run, i))
+    if tracks:
+        env.process(sample_process(env, run, spec.trace.pose_step_s))
     monitor = Monitor(stop=env.event())
     watch(run, monitor)
     env.process(monitor_process(env, run, monitor))
@@ -241,5 +254,41 @@ def perception_process(env: simpy.Environment, run: Run, i: int) -> Generator[An
                     )
             agent.tracker.prune(now)
             if robot.goal is not None:
+                was = robot.halted
                 robot.set_halted(now, ctx.navigator.must_halt(xy, heading, humans))
+                if robot.halted != was:
+                    kind = "halt" if robot.halted else "halt_end"
+                    run.trace.event(now, kind, robot=robot.id, task=robot.goal)
         yield env.timeout(period)
+
+
+def sample_process(env: simpy.Environment, run: Run, step_s: float) -> Generator[Any, None, None]:
+    """Every ``step_s`` (the pose step), each robot's heading and what its tracker believes.
+
+    A sample at ``k·step_s`` is taken at that absolute time (not by summing steps), so its
+    rounded time is the one the ``poses`` event of the same step carries.
+    """
+    k = 0
+    while True:
+        now = float(env.now)
+        sample: dict[str, Any] = {"headings": {}, "tracks": {}}
+        for robot, agent in zip(run.robots, run.agents, strict=True):
+            sample["headings"][robot.id] = round(robot.heading(now), 4)
+            if robot.dead:
+                continue
+            tracker = agent.tracker
+            people: dict[str, list[float]] = {}
+            if len(tracker):
+                mean, (xx, xy, yy) = tracker.predict_blocks(np.array([now]))
+                for j, pid in enumerate(tracker.ids):
+                    people[pid] = [
+                        round(float(mean[j, 0, 0]), 3),
+                        round(float(mean[j, 0, 1]), 3),
+                        round(float(xx[j, 0]), 5),
+                        round(float(xy[j, 0]), 5),
+                        round(float(yy[j, 0]), 5),
+                    ]
+            sample["tracks"][robot.id] = people
+        run.samples[round(now, 6)] = sample
+        k += 1
+        yield env.timeout(max(0.0, k * step_s - float(env.now)))

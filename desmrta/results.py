@@ -134,18 +134,21 @@ def _pose_events(run: Run, end_s: float, step_s: float) -> list[dict[str, Any]]:
     humans = run.ctx.crowd.positions_at(t)
     out = []
     for k, tk in enumerate(t):
-        out.append(
-            {
-                "t": round(float(tk), 6),
-                "kind": "poses",
-                "robots": {r.id: _xy(robots[r.index][k]) for r in run.robots},
-                "humans": {
-                    hid: _xy(humans[k, j])
-                    for j, hid in enumerate(run.ctx.crowd.ids)
-                    if not np.isnan(humans[k, j, 0])
-                },
-            }
-        )
+        at = round(float(tk), 6)
+        event: dict[str, Any] = {
+            "t": at,
+            "kind": "poses",
+            "robots": {r.id: _xy(robots[r.index][k]) for r in run.robots},
+            "humans": {
+                hid: _xy(humans[k, j])
+                for j, hid in enumerate(run.ctx.crowd.ids)
+                if not np.isnan(humans[k, j, 0])
+            },
+        }
+        # headings and tracks, when sampled (runs whose trace is kept); the last sample,
+        # at the run's end, may fall between two sampler steps and go without
+        event.update(run.samples.get(at, {}))
+        out.append(event)
     return out
 
 

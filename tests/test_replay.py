@@ -53,6 +53,22 @@ def r1_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def r1_arbr(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """R-I under ARBR with the conic camera: two rebids, each settled by active coordination."""
+    out = tmp_path_factory.mktemp("r1-arbr") / "run"
+    result = invoke(
+        "run", R1, "--strategy", "arbr", "--perception", "conic", "--seed", "1", "--out", out
+    )
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def read_trace(run: Path) -> list[dict[str, Any]]:
+    lines = (run / "trace.jsonl").read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines]
+
+
 def copy_run(run: Path, dest: Path) -> Path:
     shutil.copytree(run, dest)
     return dest
@@ -65,6 +81,73 @@ def test_run_out_records_the_scenario_file_and_world(r1_run: Path) -> None:
     rec = json.loads((r1_run / "run.json").read_text(encoding="utf-8"))
     assert rec["scenario_file"] == str(R1)
     assert rec["world_path"] == str(R1.parent)
+
+
+# --- what the trace holds for a replay -------------------------------------------------
+
+
+def test_the_r_i_arbr_trace_has_tracks_headings_and_the_rebid_events(r1_arbr: Path) -> None:
+    trace = read_trace(r1_arbr)
+    poses = [e for e in trace if e["kind"] == "poses"]
+    # every sample has both robots' headings and tracks (the last may fall between steps)
+    assert all(set(e["headings"]) == {"robot1", "robot2"} for e in poses[:-1])
+    assert all(set(e["tracks"]) == {"robot1", "robot2"} for e in poses[:-1])
+    tracked = [
+        (e, rid, v) for e in poses[:-1] for rid, people in e["tracks"].items()
+        for v in people.values()
+    ]  # fmt: skip
+    assert len(tracked) > 200
+    for e, _, (x, y, cxx, cxy, cyy) in tracked:
+        # a 2 × 2 covariance, and a mean near the person's true position
+        assert cxx > 0 and cyy > 0 and cxx * cyy - cxy * cxy > 0
+        true = e["humans"]["human1"]
+        assert np.hypot(x - true[0], y - true[1]) < 0.5
+    # the camera loses the person now and then: the uncertainty grows while unseen
+    assert max(v[2] for _, _, v in tracked) > 10 * min(v[2] for _, _, v in tracked)
+    kinds = [(e["kind"], e.get("robot"), e.get("task")) for e in trace if e["kind"] != "poses"]
+    expected = [
+        ("rbrt", "robot1", "task1"),  # the risk of task1 rises: robot1 stops (waits)
+        ("stop", "robot1", "task1"),
+        ("rebid", "robot1", "task1"),
+        ("contract", "robot2", "task1"),  # robot2 buys it: active coordination
+        ("rbrt", "robot2", "task1"),
+        ("stop", "robot2", "task1"),
+        ("rebid", "robot2", "task1"),
+        ("contract", "robot1", "task1"),
+        ("task_done", "robot1", "task1"),
+    ]
+    it = iter(kinds)
+    assert all(step in it for step in expected), kinds  # in this order
+    stops = [e for e in trace if e["kind"] == "stop"]
+    assert [e["reason"] for e in stops] == ["rbrt", "rbrt"]
+
+
+def test_headings_follow_the_direction_of_travel(r1_arbr: Path) -> None:
+    poses = [e for e in read_trace(r1_arbr) if e["kind"] == "poses"]
+    a, b = poses[20], poses[21]  # robot1 drives to task1 from t = 0 to 5 s
+    dx, dy = np.subtract(b["robots"]["robot1"], a["robots"]["robot1"])
+    assert np.hypot(dx, dy) > 0.03
+    assert abs(np.arctan2(dy, dx) - a["headings"]["robot1"]) < 1e-3
+
+
+def test_the_record_does_not_change_with_tracks() -> None:
+    from desmrta.api import run_scenario
+
+    plain = run_scenario(R1, strategy="arbr", perception="conic", seed=3)
+    sampled = run_scenario(R1, strategy="arbr", perception="conic", seed=3, tracks=True)
+    assert json.dumps(plain.record) == json.dumps(sampled.record)
+    assert not any("tracks" in e or "headings" in e for e in plain.trace)
+    strip = [{k: v for k, v in e.items() if k not in ("tracks", "headings")} for e in sampled.trace]
+    assert strip == plain.trace
+
+
+def test_safety_halts_are_trace_events(r1_run: Path) -> None:
+    rec = json.loads((r1_run / "run.json").read_text(encoding="utf-8"))
+    trace = read_trace(r1_run)
+    for robot in rec["robots"]:
+        halts = [e for e in trace if e["kind"] == "halt" and e["robot"] == robot["id"]]
+        assert len(halts) == robot["halts"]
+    assert sum(r["halts"] for r in rec["robots"]) >= 1  # R-I seed 1: robot1 halts once
 
 
 # --- GIF -------------------------------------------------------------------------------

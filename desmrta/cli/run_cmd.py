@@ -46,6 +46,7 @@ def run(
         seed=seed,
         overrides=overrides,
         registries=regs,
+        tracks=out is not None,
     )
     # the record says where its files are, so `desmrta replay` can find the map
     sources = record_sources(scenario, overrides)

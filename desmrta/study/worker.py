@@ -35,6 +35,7 @@ def execute(task: RunTask) -> dict[str, Any]:
             perception=task.perception,
             seed=task.seed,
             overrides=task.overrides,
+            tracks=task.keep_trace,
         )
         row.update(outcome.record)
         row.update(status="ok", error=None)
