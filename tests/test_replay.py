@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 R1 = ROOT / "worlds" / "arena-r1" / "r-i.toml"
 CHROMIUM = Path("/usr/bin/chromium")
 # the arena's 8 × 6 m plus a 0.3 m margin at 720 px for the longer side, plus the header
-R1_SIZE = (720, 554 + 44)
+# and the footer (scale bar, legend)
+R1_SIZE = (720, 554 + 44 + 48)
 
 
 def invoke(*args: str | Path) -> Result:
@@ -157,7 +158,7 @@ def test_gif_replay_has_the_frames_and_size_expected(r1_run: Path, tmp_path: Pat
     out = tmp_path / "r1.gif"
     result = invoke("replay", r1_run, "--out", out, "--fps", "5", "--to", "3")
     assert result.exit_code == 0, result.output
-    assert f"wrote {out}: 16 frames, 720 × 598 px" in result.stdout
+    assert f"wrote {out}: 16 frames, 720 × 646 px" in result.stdout
     with Image.open(out) as gif:
         assert gif.format == "GIF"
         assert gif.size == R1_SIZE
@@ -271,6 +272,112 @@ def test_html_replay_plays_in_headless_chromium(r1_run: Path, tmp_path: Path) ->
     assert (np.abs(pixels.astype(int) - 0x44).max(axis=-1) < 8).mean() > 0.05
 
 
+CAPTIONS = [  # R-I under ARBR, seed 1: what happens, and when
+    (5.0, "robot1 stops: risk of task1 rising"),
+    (5.0, "robot1 puts task1 up for rebid"),
+    (5.25, "task1 → robot2 by active coordination (from robot1)"),
+    (11.0, "robot2 stops: risk of task1 rising"),
+    (11.0, "robot2 puts task1 up for rebid"),
+    (11.25, "task1 → robot1 by active coordination (from robot2)"),
+]
+
+
+def test_the_html_replay_shows_the_captions_at_the_right_times(
+    r1_arbr: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    data = page_data(out.read_text(encoding="utf-8"))
+    caps = [(c["t"], c["text"]) for c in data["captions"]]
+    for cap in CAPTIONS:
+        assert cap in caps, caps
+    frames = data["frames"]
+    for t0, text in CAPTIONS:
+        i = caps.index((t0, text))
+        up = [k for k, shown in enumerate(frames["captions"]) if i in shown]
+        # from its event's frame for HOLD_S (3 s) of the run, and at no other frame
+        expected = [k for k, t in enumerate(frames["t"]) if t0 - 1e-9 <= t < t0 + 3.0 - 1e-9]
+        # the first frame at or after the event, a frame step (0.1 s at 10 fps) at most
+        assert up == expected and t0 - 1e-9 <= frames["t"][up[0]] < t0 + 0.1 - 1e-9
+    # nothing is said before the first rebid; the task's completion is said at the end
+    assert all(
+        not shown for t, shown in zip(frames["t"], frames["captions"], strict=True) if t < 5.0
+    )
+    last = [data["captions"][i]["text"] for i in frames["captions"][-1]]
+    assert last[0] == "robot1 completes task1"
+
+
+def test_the_html_replay_draws_tracks_risk_legend_and_scale(r1_arbr: Path, tmp_path: Path) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    data = page_data(out.read_text(encoding="utf-8"))
+    frames = data["frames"]
+    assert data["track_ids"] == ["human1"]
+    # each robot's predicted track: its 1σ semi-axes are the covariance's eigenvalues' roots
+    poses = {round(e["t"], 3): e for e in read_trace(r1_arbr) if e["kind"] == "poses"}
+    k = 40
+    tracks = poses[round(frames["t"][k], 3)]["tracks"]
+    for j, rid in enumerate(["robot1", "robot2"]):
+        [(person, x, y, a, b, _)] = frames["tracks"][k][j]
+        mx, my, cxx, cxy, cyy = tracks[rid]["human1"]
+        assert (person, x, y) == (0, mx, my)
+        lam = np.linalg.eigvalsh([[cxx, cxy], [cxy, cyy]])
+        assert (a, b) == pytest.approx((np.sqrt(lam[1]), np.sqrt(lam[0])), abs=1e-4)
+    # the risk of its active task beside a robot driving to it; none for one without a goal
+    labels = frames["robot_label"]
+    at = {round(t, 2): k for k, t in enumerate(frames["t"])}
+    assert re.fullmatch(r"robot2 · risk \d+\.\d\d", labels[at[8.0]][1])
+    assert labels[at[8.0]][0] == "robot1"  # sold task1 at 5.2 s: no goal
+    assert labels[at[5.1]][0].startswith("robot1 wait · risk ")
+    assert data["scale_bar_m"] == 1.0  # 8.6 m across: the longest round step ≤ 1.4 m
+    assert [key for key, _ in data["legend"]] == [
+        "trail", "ahead", "person", "track", "task", "wait", "halt"
+    ]  # fmt: skip
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="headless Chromium (/usr/bin/chromium) absent")
+def test_headless_chromium_shows_the_captions_of_the_frame(r1_arbr: Path, tmp_path: Path) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    frames = page_data(out.read_text(encoding="utf-8"))["frames"]
+    at = {round(t, 2): k for k, t in enumerate(frames["t"])}
+
+    def captions(t: float) -> list[str]:
+        url = f"{out.as_uri()}?frame={at[t]}"
+        dom = chromium("--dump-dom", "--virtual-time-budget=2000", url, tmp_path=tmp_path)
+        assert dom.returncode == 0, dom.stderr[-2000:]
+        assert f"frame {at[t]}</title>" in dom.stdout
+        return re.findall(r'<div class="caption" data-t="[^"]*">([^<]*)</div>', dom.stdout)
+
+    assert captions(4.9) == []
+    assert captions(5.3) == [
+        "  5.25 s  task1 → robot2 by active coordination (from robot1)",
+        "  5.00 s  robot1 puts task1 up for rebid",
+        "  5.00 s  robot1 stops: risk of task1 rising",
+    ]
+    assert captions(8.3) == []
+
+
+def test_labels_are_placed_apart() -> None:
+    from desmrta.replay.labels import place, text_box
+
+    # three labels at one point and a fixed one where the first choice would go
+    fixed = [text_box(108.0, 81.0, "task1")]
+    anchors = [(100.0, 100.0, 5.0)] * 3
+    texts = ["robot1 · risk 0.50", "robot2", "human1"]
+    offsets = place(anchors, texts, fixed, bounds=(0.0, 0.0, 400.0, 300.0))
+    boxes = fixed + [
+        text_box(x + dx, y + dy, s)
+        for (x, y, _), (dx, dy), s in zip(anchors, offsets, texts, strict=True)
+    ]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    # near the map's right edge a label goes to the left
+    [(dx, _)] = place([(395.0, 100.0, 5.0)], ["robot1"], bounds=(0.0, 0.0, 400.0, 300.0))
+    assert dx < 0
+
+
 # --- the state rebuilt from a trace ----------------------------------------------------
 
 
@@ -332,6 +439,28 @@ def test_goals_waiting_halts_and_task_holders_follow_the_events(tiny_world: Worl
     assert tl.heading[0, 1] == pytest.approx(1.0)
     assert np.isnan(tl.human_xy[:2, 0]).all() and tl.human_xy[-1, 0].tolist() == [5.0, 3.0]
     assert tl.cone_reach is None
+
+
+def test_halts_and_headings_come_from_the_trace_when_it_has_them(tiny_world: World) -> None:
+    events = [
+        {"t": 0.0, "kind": "go", "robot": "r1", "task": "a"},
+        {"t": 0.5, "kind": "halt", "robot": "r1", "task": "a"},
+        {"t": 1.0, "kind": "halt_end", "robot": "r1", "task": "a"},
+    ]
+    scene = Scene(tiny_world, ["a"], {"a": (3.5, 1.0)}, [None, 1.0], None, 0.5, 0.3)
+    base = synthetic_run(events)
+    heading = np.full(base.robot_xy.shape[:2], 0.25)
+    heading[:, 1] = np.nan  # r2's samples carry none: inferred (its initial heading)
+    run = RunFiles(
+        base.folder, base.record, events, base.t, base.robot_ids, base.robot_xy,
+        base.human_ids, base.human_xy, heading, [],
+    )  # fmt: skip
+    tl = build_timeline(run, scene, np.array([0.25, 0.75, 1.75]))
+    # halted from halt to halt_end; standing still at 1.75 s is not a halt in such a trace
+    assert tl.state[:, 0].tolist() == [MOVING, HALTED, MOVING]
+    assert tl.heading[:, 0].tolist() == [0.25] * 3
+    assert tl.heading[:, 1].tolist() == [1.0] * 3
+    assert tl.tracks == [[], [], []]
 
 
 def test_cones_are_cut_by_walls(walled_world: World) -> None:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from desmrta.replay.labels import replay_labels
 from desmrta.replay.movie import header_text
 from desmrta.replay.record import RunFiles
 from desmrta.replay.scene import Scene
@@ -22,12 +23,14 @@ from desmrta.replay.timeline import Timeline
 from desmrta.replay.view import (
     FREE_TASK_COLOUR,
     HALT_COLOUR,
+    LEGEND,
     PERSON_COLOUR,
     SOCIAL_COLOUR,
     WAIT_COLOUR,
     Layout,
     map_png,
     robot_colour,
+    scale_bar_m,
 )
 
 
@@ -51,6 +54,7 @@ def page_data(
         [None if np.isnan(p[0]) else [round(float(p[0]), 3), round(float(p[1]), 3)] for p in row]
         for row in tl.human_xy
     ]
+    labels = replay_labels(tl, scene, run, layout)
     return {
         "title": f"desmrta replay: {rec['scenario']} ({rec['strategy']}, {rec['perception']})",
         "ident": header_text(run),
@@ -63,6 +67,11 @@ def page_data(
         "humans": run.human_ids,
         "sigma_m": scene.sigma_m,
         "tasks": [{"id": tid, "xy": _xy(scene.task_xy[tid])} for tid in scene.task_ids],
+        "track_ids": tl.track_ids,
+        "captions": [{"t": c.t, "text": c.text, "robot": c.robot} for c in tl.captions],
+        "task_label": _offsets(labels.task),
+        "scale_bar_m": scale_bar_m(layout),
+        "legend": [list(entry) for entry in LEGEND],
         "sample_xy": [
             np.round(tl.sample_xy[:, j], 3).ravel().tolist() for j in range(len(run.robot_ids))
         ],
@@ -78,6 +87,12 @@ def page_data(
             "humans": humans,
             "owner": tl.task_owner.tolist(),
             "task_state": tl.task_state.tolist(),
+            # per robot: [person, x, y, a, b, angle] of each predicted track
+            "tracks": [[[list(e) for e in row] for row in frame] for frame in tl.tracks],
+            "captions": tl.caption_shown,
+            "robot_label": labels.robot_text,
+            "robot_label_at": [_offsets(f) for f in labels.robot],
+            "person_label_at": [_offsets(f) for f in labels.person],
         },
         "free_task_colour": FREE_TASK_COLOUR,
         "social_colour": SOCIAL_COLOUR,
@@ -85,6 +100,10 @@ def page_data(
         "wait_colour": WAIT_COLOUR,
         "halt_colour": HALT_COLOUR,
     }
+
+
+def _offsets(offsets: list[tuple[float, float]]) -> list[list[float]]:
+    return [[round(dx, 1), round(dy, 1)] for dx, dy in offsets]
 
 
 def _xy(xy: tuple[float, float] | None) -> list[float] | None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,10 @@ class RunFiles:
         robot_xy: robot positions at the samples, shape (n, robots, 2).
         human_ids: every person seen in a ``poses`` event, in order of appearance.
         human_xy: their positions, shape (n, humans, 2); NaN while absent.
+        robot_heading: the robots' recorded headings [rad], shape (n, robots), NaN where
+            a sample has none; ``None``: no headings at all (they are then inferred).
+        tracks: per sample, what each robot's tracker holds: robot id → person id →
+            ``[x, y, cov_xx, cov_xy, cov_yy]``; empty where the trace has no ``tracks``.
     """
 
     folder: Path
@@ -39,6 +43,8 @@ class RunFiles:
     robot_xy: np.ndarray
     human_ids: list[str]
     human_xy: np.ndarray
+    robot_heading: np.ndarray | None = None
+    tracks: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
 
     @property
     def end_s(self) -> float:
@@ -129,6 +135,9 @@ def _read_trace(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]
                     file=path,
                     field=f"line {n}",
                 )
+            bad = _bad_samples(e)
+            if bad:
+                raise UserError(bad, file=path, field=f"line {n}")
             poses.append(e)
         else:
             events.append(e)
@@ -150,6 +159,31 @@ def _valid_poses(e: dict[str, Any]) -> bool:
     return True
 
 
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _bad_samples(e: dict[str, Any]) -> str:
+    """What is wrong with a ``poses`` event's optional ``headings`` and ``tracks``, or ''."""
+    headings = e.get("headings", {})
+    if not isinstance(headings, dict) or not all(_number(v) for v in headings.values()):
+        return "expected 'headings' to be an object of angles [rad]"
+    tracks = e.get("tracks", {})
+    if not isinstance(tracks, dict) or not all(
+        isinstance(people, dict)
+        and all(
+            isinstance(v, list) and len(v) == 5 and all(_number(x) for x in v)
+            for v in people.values()
+        )
+        for people in tracks.values()
+    ):
+        return (
+            "expected 'tracks' to be an object of robots, each an object of people "
+            "[x, y, cov_xx, cov_xy, cov_yy]"
+        )
+    return ""
+
+
 def _assemble(
     folder: Path,
     record: dict[str, Any],
@@ -169,6 +203,8 @@ def _assemble(
     robot_xy = np.full((n, len(robot_ids), 2), np.nan)
     human_xy = np.full((n, len(human_ids), 2), np.nan)
     hcol = {h: j for j, h in enumerate(human_ids)}
+    heading = np.full((n, len(robot_ids)), np.nan)
+    tracks: list[dict[str, dict[str, list[float]]]] = []
     for k, p in enumerate(poses):
         for j, rid in enumerate(robot_ids):
             xy = p["robots"].get(rid)
@@ -178,6 +214,12 @@ def _assemble(
                     file=folder / TRACE,
                 )
             robot_xy[k, j] = xy
+            h = p.get("headings", {}).get(rid)
+            if h is not None:
+                heading[k, j] = h
+        tracks.append(p.get("tracks", {}))
         for hid, xy in p["humans"].items():
             human_xy[k, hcol[hid]] = xy
-    return RunFiles(folder, record, events, t, robot_ids, robot_xy, human_ids, human_xy)
+    return RunFiles(
+        folder, record, events, t, robot_ids, robot_xy, human_ids, human_xy, heading, tracks
+    )

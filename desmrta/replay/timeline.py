@@ -1,13 +1,16 @@
 """The state of a run at each frame of a replay, rebuilt from its trace.
 
 Positions are the trace's pose samples, linear in between. Goals come from ``go`` (until
-``drop``, arrival or failure); waiting is ``stop`` until ``resume``, ``drop`` or ``go``; a
-robot that holds a goal, is not waiting and does not move between two samples is shown
-halted (the safety rule, which the trace does not log). Who holds a task follows
+``drop``, arrival or failure); waiting is ``stop`` until ``resume``, ``drop`` or ``go``;
+halted is ``halt`` until ``halt_end``, arrival, ``go``, ``drop`` or failure. A trace from
+before ``halt`` events (one without ``headings``) has halts inferred: a robot that holds a
+goal, is not waiting and does not move between two samples. Who holds a task follows
 ``plan``, ``claim``, ``go``, ``contract`` (taken) and ``yield``, ``claim_lost``, ``sold``,
 ``drop`` (let go); a task two robots hold at once is *contested* and drawn with the robot
 driving to it, else with its latest taker. Headings are the direction of travel between
-samples, the last one while still (the cone's rule).
+samples, the last one while still (the cone's rule), unless the trace records them
+(``headings`` in ``poses``). Each robot's predicted tracks are the sample's ``tracks``,
+drawn as 1σ ellipses of the position covariance.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.replay import sight
+from desmrta.replay.captions import Caption, active_risk, captions, shown
 from desmrta.replay.record import RunFiles
 from desmrta.replay.scene import Scene
 
@@ -47,6 +51,14 @@ class Timeline:
         cone_ray_angles: offsets of the cone's rays from the heading, shape (K,).
         cone_reach: per frame and robot, how far each ray sees, shape (F, R, K); ``None``
             without cones.
+        tracks: per frame and robot, the predicted people as ``(person, x, y, a, b,
+            angle)``: the mean and the 1σ ellipse's semi-axes [m] and orientation [rad]
+            (``person`` indexes ``track_ids``).
+        track_ids: every person some robot tracked, in order of appearance.
+        risk: per frame and robot, the latest logged risk of its goal task (NaN: none),
+            shape (F, R).
+        captions: sentences for the trace's events (:mod:`desmrta.replay.captions`).
+        caption_shown: per frame, the indices of the captions up, newest first.
     """
 
     t: np.ndarray
@@ -64,6 +76,11 @@ class Timeline:
     task_state: np.ndarray
     cone_ray_angles: np.ndarray
     cone_reach: np.ndarray | None
+    tracks: list[list[list[tuple[int, float, float, float, float, float]]]]
+    track_ids: list[str]
+    risk: np.ndarray
+    captions: list[Caption]
+    caption_shown: list[list[int]]
 
     @property
     def frames(self) -> int:
@@ -91,19 +108,26 @@ def build_timeline(run: RunFiles, scene: Scene, t: np.ndarray) -> Timeline:
     h_now, h_next = run.human_xy[idx], run.human_xy[nxt]
     human_xy = np.where(np.isnan(h_next), h_now, h_now * (1 - frac) + h_next * frac)
     heading = _headings(run, scene)[np.minimum(idx, max(len(st) - 2, 0))]
+    if run.robot_heading is not None:
+        recorded = run.robot_heading[idx]
+        heading = np.where(np.isnan(recorded), heading, recorded)
     # a robot is still over a frame when it does not move over the sample step holding it
     seg_lo = np.where(nxt > idx, idx, np.maximum(idx - 1, 0))
     seg_hi = np.where(nxt > idx, nxt, idx)
     still = np.hypot(*(run.robot_xy[seg_hi] - run.robot_xy[seg_lo]).transpose(2, 0, 1)) < _STILL_M
     walk = _walk_events(run, scene, t)
     state = walk["state"]
-    state[(state == MOVING) & still] = HALTED
+    if run.robot_heading is None:
+        # a trace from before halt events: a robot holding a goal but still is halted
+        state[(state == MOVING) & still] = HALTED
     ahead_end = np.where(
         walk["goal"] >= 0,
         np.searchsorted(st, walk["goal_end"] + 1e-9, side="right") - 1,
         -1,
     )
     angles, reach = _cones(scene, robot_xy, heading, state)
+    track_ids, per_sample = _track_ellipses(run)
+    caps = captions(run.events, run.robot_ids)
     return Timeline(
         t=t,
         sample_t=st,
@@ -120,7 +144,40 @@ def build_timeline(run: RunFiles, scene: Scene, t: np.ndarray) -> Timeline:
         task_state=walk["task_state"],
         cone_ray_angles=angles,
         cone_reach=reach,
+        tracks=[per_sample[i] for i in idx] if per_sample else [[] for _ in t],
+        track_ids=track_ids,
+        risk=active_risk(run.events, run.robot_ids, scene.task_ids, walk["goal"], t),
+        captions=caps,
+        caption_shown=shown(caps, t),
     )
+
+
+def _track_ellipses(
+    run: RunFiles,
+) -> tuple[list[str], list[list[list[tuple[int, float, float, float, float, float]]]]]:
+    """Per pose sample and robot, each tracked person's mean and 1σ ellipse."""
+    ids: list[str] = []
+    col: dict[str, int] = {}
+    out = []
+    for sample in run.tracks:
+        per_robot = []
+        for rid in run.robot_ids:
+            people = sample.get(rid, {})
+            row = []
+            for pid, (x, y, cxx, cxy, cyy) in people.items():
+                if pid not in col:
+                    col[pid] = len(ids)
+                    ids.append(pid)
+                # the eigenvalues of [[cxx, cxy], [cxy, cyy]]: the squared semi-axes
+                mid, half = (cxx + cyy) / 2.0, math.hypot((cxx - cyy) / 2.0, cxy)
+                a, b = math.sqrt(max(mid + half, 0.0)), math.sqrt(max(mid - half, 0.0))
+                angle = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+                row.append((col[pid], x, y, round(a, 4), round(b, 4), round(angle, 4)))
+            per_robot.append(row)
+        out.append(per_robot)
+    if not any(row for sample in out for row in sample):
+        return ids, []
+    return ids, out
 
 
 def _headings(run: RunFiles, scene: Scene) -> np.ndarray:
@@ -150,6 +207,7 @@ def _walk_events(run: RunFiles, scene: Scene, t: np.ndarray) -> dict[str, np.nda
     nr, nt, nf = len(robots), len(tasks), len(t)
     goal = [-1] * nr
     waiting = [False] * nr
+    halted = [False] * nr
     failed = [False] * nr
     holds: list[dict[int, float]] = [{} for _ in range(nr)]  # task → when taken
     done_by = [-1] * nt
@@ -190,7 +248,7 @@ def _walk_events(run: RunFiles, scene: Scene, t: np.ndarray) -> dict[str, np.nda
                 h.pop(task, None)
             if r >= 0 and goal[r] == task:
                 set_goal(r, -1, now)
-                waiting[r] = False
+                waiting[r] = halted[r] = False
             return
         if kind == "task_released":
             unreleased.discard(task)
@@ -199,15 +257,19 @@ def _walk_events(run: RunFiles, scene: Scene, t: np.ndarray) -> dict[str, np.nda
             return
         if kind == "go" and task >= 0:
             set_goal(r, task, now)
-            waiting[r] = False
+            waiting[r] = halted[r] = False
             holds[r][task] = now
+        elif kind == "halt":
+            halted[r] = True
+        elif kind == "halt_end":
+            halted[r] = False
         elif kind == "stop":
             waiting[r] = True
         elif kind == "resume":
             waiting[r] = False
         elif kind == "drop":
             set_goal(r, -1, now)
-            waiting[r] = False
+            waiting[r] = halted[r] = False
             holds[r].pop(task, None)
         elif kind == "robot_failed":
             failed[r] = True
@@ -236,6 +298,8 @@ def _walk_events(run: RunFiles, scene: Scene, t: np.ndarray) -> dict[str, np.nda
                 out_state[k, r] = FAILED
             elif waiting[r] and goal[r] >= 0:
                 out_state[k, r] = WAITING
+            elif halted[r] and goal[r] >= 0:
+                out_state[k, r] = HALTED
             elif goal[r] >= 0:
                 out_state[k, r] = MOVING
         for x in range(nt):

@@ -3,7 +3,8 @@
 Every renderer (matplotlib's GIF/MP4 writers, the HTML page's canvas) uses the same
 :class:`Layout`, so a point is at the same pixel in each: a header band of
 :data:`HEADER_PX` on top (the time and the run, then the robots' colours), then the map at
-``scale`` pixels per metre, centred in at least :data:`MIN_WIDTH_PX`.
+``scale`` pixels per metre, centred in at least :data:`MIN_WIDTH_PX`, then a footer band of
+:data:`FOOTER_PX` (the scale bar and the legend).
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ from desmrta.world import World
 HEADER_PX = 44
 #: the header's two rows, from the top
 HEADER_ROWS_PX = (14, 32)
+#: a band under the map: the scale bar, then the legend in three rows
+FOOTER_PX = 48
+FOOTER_ROWS_PX = (10, 24, 38)
+#: the legend's columns start after the scale bar's room
+LEGEND_X_PX = 130
 #: narrow maps are padded (with the wall colour) so the header's text fits
 MIN_WIDTH_PX = 560
 MARGIN_M = 0.3
@@ -63,7 +69,7 @@ class Layout:
 
     @property
     def height(self) -> int:
-        return self.map_height + HEADER_PX
+        return self.map_height + HEADER_PX + FOOTER_PX
 
     @property
     def x1(self) -> float:
@@ -81,6 +87,9 @@ class Layout:
             "s": self.scale,
             "header": HEADER_PX,
             "rows": list(HEADER_ROWS_PX),
+            "footer": HEADER_PX + self.map_height,
+            "footer_rows": list(FOOTER_ROWS_PX),
+            "legend_x": LEGEND_X_PX,
             "width": self.width,
             "height": self.height,
         }
@@ -101,7 +110,8 @@ def layout_for(world: World, size_px: int) -> Layout:
 
 
 def new_figure(layout: Layout, *, header: bool = True) -> Any:
-    """A figure of exactly the layout's pixels (or only its map's, without ``header``)."""
+    """A figure of exactly the layout's pixels (or only its map's, without ``header``: the
+    header and the footer)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -115,8 +125,9 @@ def map_axes(fig: Any, world: World, layout: Layout, *, header: bool = True) -> 
     """Axes filling the map area of ``fig`` exactly, in metres, with ``world`` drawn."""
     from desmrta.draw import draw_map
 
+    bottom = FOOTER_PX / layout.height if header else 0.0
     top = layout.map_height / layout.height if header else 1.0
-    ax = fig.add_axes((0.0, 0.0, 1.0, top))
+    ax = fig.add_axes((0.0, bottom, 1.0, top))
     # no ticks or frame, but keep the axes' face: it is the wall colour around the map
     ax.set_xticks([])
     ax.set_yticks([])
@@ -136,3 +147,25 @@ def map_png(world: World, layout: Layout) -> bytes:
     # no Software tag: the page must not name any web address, even inside its image
     fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
     return buf.getvalue()
+
+
+_BAR_STEPS_M = (0.25, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)
+
+
+def scale_bar_m(layout: Layout) -> float:
+    """A round length [m] for the scale bar: the longest step up to a sixth of the map."""
+    target = layout.width / layout.scale / 6.0
+    fits = [m for m in _BAR_STEPS_M if m <= target]
+    return fits[-1] if fits else _BAR_STEPS_M[0]
+
+
+#: the legend's entries, as both renderers draw them (in the footer, three to a column)
+LEGEND = (
+    ("trail", "driven path"),
+    ("ahead", "path ahead"),
+    ("person", "person, σ disc"),
+    ("track", "predicted track, 1σ"),
+    ("task", "task (holder's colour)"),
+    ("wait", "waiting"),
+    ("halt", "halted (safety)"),
+)
