@@ -613,3 +613,85 @@ def test_a_failure_while_rendering_leaves_nothing(
     out = tmp_path / "x.gif"
     assert_refused(invoke("replay", r1_run, "--out", out), str(out), "No space left")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- a study's run ---------------------------------------------------------------------
+
+STUDY = ROOT / "tests" / "data" / "studies" / "arena-small.toml"
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """arena-small: runs 0–1 non-adaptive, 2–3 ARBR; the first of each cell keeps its trace."""
+    out = tmp_path_factory.mktemp("study") / "out"
+    result = invoke("study", "run", STUDY, "--out", out)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_a_study_run_is_replayed_from_its_kept_trace(study_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run2.html"
+    result = invoke("replay", study_dir, "--run", "2", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert result.stderr == ""  # the scenario was found: nothing guessed
+    data = page_data(out.read_text(encoding="utf-8"))
+    rows = [json.loads(line) for line in (study_dir / "runs.jsonl").read_text().splitlines()]
+    [row] = [r for r in rows if r["index"] == 2]
+    assert data["ident"] == f"R-I · arbr · global · seed {row['seed']}"
+    # the kept trace has the predicted tracks, and the replay draws them
+    assert any(frame[0] for frame in data["frames"]["tracks"])
+    assert data["tasks"] == [{"id": "task1", "xy": [3.6, 5.0]}]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--run", "1"],
+            r"traces/[0-9a-f]+-0001\.jsonl: --run: run 1 \([0-9a-f]+-0001\) kept no trace "
+            r"\(a study keeps the first keep_traces runs of each cell\); runs with a trace: 0, 2",
+        ),
+        (
+            ["--run", "7"],
+            r"runs\.jsonl: --run: expected a run of the journal \(runs 0–3\), found 7",
+        ),
+        ([], r"a study folder: choose one of its runs with --run N \(runs with a trace: 0, 2\)"),
+    ],
+)
+def test_a_study_run_without_a_trace_is_refused(
+    study_dir: Path, tmp_path: Path, args: list[str], message: str
+) -> None:
+    out = tmp_path / "r.html"
+    result = invoke("replay", study_dir, *args, "--out", out)
+    assert result.exit_code == 2
+    assert re.search(message, result.stderr), result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1  # one line, no traceback
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_run_on_a_run_folder_or_a_bad_number_is_refused(r1_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "r.html"
+    result = invoke("replay", r1_run, "--run", "0", "--out", out)
+    assert result.exit_code == 2
+    assert "runs.jsonl: expected a study folder (holding runs.jsonl) for --run" in result.stderr
+    result = invoke("replay", r1_run, "--run", "-1", "--out", out)
+    assert result.exit_code == 2 and "--run" in result.stderr
+    missing = tmp_path / "nothing"
+    result = invoke("replay", missing, "--run", "0", "--out", out)
+    assert result.exit_code == 2 and f"{missing}: study folder not found" in result.stderr
+    assert not out.exists()
+
+
+def test_a_failed_study_run_is_refused(study_dir: Path, tmp_path: Path) -> None:
+    study = copy_run(study_dir, tmp_path / "study")
+    journal = study / "runs.jsonl"
+    rows = [json.loads(line) for line in journal.read_text().splitlines()]
+    [first] = [r for r in rows if r["index"] == 0]
+    rows.append({**first, "status": "error", "error": "Traceback …"})  # retried, and failed
+    journal.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    result = invoke("replay", study, "--run", "0", "--out", tmp_path / "r.html")
+    assert result.exit_code == 2
+    assert "--run: run 0 (" in result.stderr and ") failed: there is nothing to replay" in (
+        result.stderr
+    )
+    assert not (tmp_path / "r.html").exists()

@@ -1,4 +1,5 @@
-"""``desmrta replay``: animate a finished run (a ``desmrta run --out`` folder)."""
+"""``desmrta replay``: animate a finished run (a ``desmrta run --out`` folder, or a study
+run that kept its trace)."""
 
 from __future__ import annotations
 
@@ -38,6 +39,13 @@ import click
     help="the run's scenario file, for task places and cones (default: the one run.json names)",
 )
 @click.option(
+    "--run",
+    "study_run",
+    type=click.IntRange(min=0),
+    help="RUN_DIR is a study's folder: replay its run N (the journal's index; it must have "
+    "kept its trace)",
+)
+@click.option(
     "--size",
     "size_px",
     type=click.IntRange(min=50),
@@ -55,8 +63,10 @@ def replay(
     world: Path | None,
     scenario: Path | None,
     size_px: int,
+    study_run: int | None,
 ) -> None:
-    """Animate the run in RUN_DIR: map, robots and their paths, cones, people, tasks."""
+    """Animate the run in RUN_DIR (or run N of the study in RUN_DIR, with --run N): map,
+    robots and their paths, cones, people, predicted tracks, tasks, and captions."""
     from desmrta.replay import write_replay
 
     result = write_replay(
@@ -69,6 +79,7 @@ def replay(
         world=world,
         scenario=scenario,
         size_px=size_px,
+        study_run=study_run,
     )
     for note in result.notes:
         click.echo(f"note: {note}", err=True)

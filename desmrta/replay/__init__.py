@@ -13,7 +13,7 @@ from pathlib import Path
 from desmrta.errors import UserError
 from desmrta.outputs import atomic_path
 from desmrta.plugins import Registries, default_registries
-from desmrta.replay.record import RunFiles, read_run
+from desmrta.replay.record import RUN_JSON, RunFiles, read_run
 from desmrta.replay.scene import Scene, resolve_scene
 from desmrta.replay.timeline import Timeline, build_timeline, frame_times
 from desmrta.replay.view import Layout, layout_for
@@ -50,11 +50,13 @@ def write_replay(
     scenario: Path | None = None,
     size_px: int = 720,
     registries: Registries | None = None,
+    study_run: int | None = None,
 ) -> ReplayResult:
     """Animate the run in ``run_dir`` into ``out`` (``.gif``, ``.mp4`` or ``.html``).
 
     Args:
-        run_dir: a ``desmrta run --out`` folder (``run.json`` and ``trace.jsonl``).
+        run_dir: a ``desmrta run --out`` folder (``run.json`` and ``trace.jsonl``), or with
+            ``study_run`` a study's output folder.
         out: the file to write; its suffix chooses the format.
         fps: frames per second of the output.
         speed: simulated seconds per second of playback (a frame every ``speed / fps`` s).
@@ -64,6 +66,8 @@ def write_replay(
         scenario: the scenario file (default: ``run.json``'s ``scenario_file``).
         size_px: the map's longer side in pixels.
         registries: plugins (world loaders) to use.
+        study_run: the run of the study to replay (its journal ``index``, ``--run N``);
+            the run must have kept its trace (``traces/RUN_ID.jsonl``).
 
     Raises:
         UserError: a bad run folder, trace, option or output file; MP4 without ffmpeg.
@@ -79,7 +83,7 @@ def write_replay(
     for name, value in (("--fps", fps), ("--speed", speed), ("--size", size_px)):
         if not value > 0:
             raise UserError(f"expected a number > 0, found {value}", field=name)
-    run = read_run(run_dir)
+    run = _read(Path(run_dir), study_run)
     start, end = _window(run, from_s, to_s)
     times = frame_times(start, end, speed / fps)
     if len(times) > MAX_FRAMES:
@@ -109,6 +113,20 @@ def write_replay(
     layout = layout_for(scene.world, size_px)
     _render_atomically(out, kind, run, scene, tl, layout, fps)
     return ReplayResult(out, tl.frames, layout.width, layout.height, start, end, list(scene.notes))
+
+
+def _read(folder: Path, study_run: int | None) -> RunFiles:
+    from desmrta.replay.study_run import is_study, kept_runs, read_study_run, with_trace
+
+    if study_run is not None:
+        return read_study_run(folder, study_run)
+    if is_study(folder) and not (folder / RUN_JSON).exists():
+        raise UserError(
+            f"a study folder: choose one of its runs with --run N "
+            f"({with_trace(kept_runs(folder))})",
+            file=folder,
+        )
+    return read_run(folder)
 
 
 def _window(run: RunFiles, from_s: float | None, to_s: float | None) -> tuple[float, float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,8 @@ class RunFiles:
             a sample has none; ``None``: no headings at all (they are then inferred).
         tracks: per sample, what each robot's tracker holds: robot id → person id →
             ``[x, y, cov_xx, cov_xy, cov_yy]``; empty where the trace has no ``tracks``.
+        record_file: where the record came from (``run.json``, or a study's journal).
+        overrides: ``--set`` overrides the run was made with (a study cell's grid values).
     """
 
     folder: Path
@@ -45,6 +47,8 @@ class RunFiles:
     human_xy: np.ndarray
     robot_heading: np.ndarray | None = None
     tracks: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
+    record_file: Path | None = None
+    overrides: tuple[str, ...] = ()
 
     @property
     def end_s(self) -> float:
@@ -70,11 +74,27 @@ def read_run(folder: str | Path) -> RunFiles:
     if not folder.is_dir():
         raise UserError(f"expected a run folder (holding {RUN_JSON} and {TRACE})", file=folder)
     record = _read_record(folder / RUN_JSON)
+    return read_trace_of(folder, record, folder / TRACE, folder / RUN_JSON)
+
+
+def read_trace_of(
+    folder: Path,
+    record: dict[str, Any],
+    trace: Path,
+    record_file: Path,
+    overrides: tuple[str, ...] = (),
+) -> RunFiles:
+    """The run of ``record`` (checked) with its trace file ``trace``.
+
+    Raises:
+        UserError: a missing, torn or invalid trace, or one with no poses.
+    """
     robot_ids = [str(r["id"]) for r in record["robots"]]
-    events, poses = _read_trace(folder / TRACE)
+    events, poses = _read_trace(trace)
     if not poses:
-        raise UserError("no 'poses' events: nothing to replay", file=folder / TRACE)
-    return _assemble(folder, record, events, poses, robot_ids)
+        raise UserError("no 'poses' events: nothing to replay", file=trace)
+    run = _assemble(folder, record, events, poses, robot_ids, trace)
+    return replace(run, record_file=record_file, overrides=overrides)
 
 
 def _read_record(path: Path) -> dict[str, Any]:
@@ -86,13 +106,22 @@ def _read_record(path: Path) -> dict[str, Any]:
         raise UserError(f"not a valid run record: {exc}", file=path) from None
     if not isinstance(record, dict):
         raise UserError("expected a JSON object (the run record)", file=path)
+    check_record(record, path)
+    return record
+
+
+def check_record(record: dict[str, Any], path: Path) -> None:
+    """That ``record`` has what a replay reads: robots with ids, scenario, strategy, perception.
+
+    Raises:
+        UserError: naming ``path`` and the field.
+    """
     robots = record.get("robots")
     if not isinstance(robots, list) or not all(isinstance(r, dict) and "id" in r for r in robots):
         raise UserError("expected an array of robots with ids", file=path, field="robots")
     for key in ("scenario", "strategy", "perception"):
         if not isinstance(record.get(key), str):
             raise UserError("expected a string", file=path, field=key)
-    return record
 
 
 def _read_trace(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
@@ -190,6 +219,7 @@ def _assemble(
     events: list[dict[str, Any]],
     poses: list[dict[str, Any]],
     robot_ids: list[str],
+    trace: Path,
 ) -> RunFiles:
     n = len(poses)
     human_ids: list[str] = []
@@ -210,8 +240,7 @@ def _assemble(
             xy = p["robots"].get(rid)
             if xy is None:
                 raise UserError(
-                    f"robot {rid!r} of {RUN_JSON} has no pose at t={p['t']}",
-                    file=folder / TRACE,
+                    f"robot {rid!r} of the record has no pose at t={p['t']}", file=trace
                 )
             robot_xy[k, j] = xy
             h = p.get("headings", {}).get(rid)

@@ -82,13 +82,13 @@ def resolve_scene(
         world = scenario.world
     elif isinstance(rec.get("world_path"), str):
         world = load_world(
-            Path(rec["world_path"]), registries, file=run.folder / RUN_JSON, field="world_path"
+            Path(rec["world_path"]), registries, file=_record_file(run), field="world_path"
         )
     else:
         raise UserError(
             "the record does not say where the world is (a run made before desmrta recorded "
             "it); pass --world PATH or --scenario FILE",
-            file=run.folder / RUN_JSON,
+            file=_record_file(run),
         )
     task_ids = [str(t["id"]) for t in rec.get("tasks", []) if isinstance(t, dict) and "id" in t]
     task_xy = {tid: _task_xy(tid, run, scenario, world, notes) for tid in task_ids}
@@ -125,7 +125,7 @@ def _scenario(
         "seed": rec["seed"] if isinstance(rec.get("seed"), int) else None,
     }
     if option is not None:
-        scenario = load_scenario(option, registries, **choices)
+        scenario = load_scenario(option, registries, run.overrides, **choices)
     else:
         recorded = rec.get("scenario_file")
         if not isinstance(recorded, str):
@@ -135,7 +135,7 @@ def _scenario(
             notes.append(f"the run's scenario file {path} is gone: tasks and cones are guessed")
             return None
         try:
-            scenario = load_scenario(path, registries, **choices)
+            scenario = load_scenario(path, registries, run.overrides, **choices)
         except UserError as exc:
             notes.append(f"the run's scenario no longer loads ({exc}): tasks and cones are guessed")
             return None
@@ -144,6 +144,10 @@ def _scenario(
             f"the scenario is {scenario.spec.name!r} but the run is of {rec['scenario']!r}"
         )
     return scenario
+
+
+def _record_file(run: RunFiles) -> Path:
+    return run.record_file or run.folder / RUN_JSON
 
 
 def _task_xy(
