@@ -695,3 +695,38 @@ def test_a_failed_study_run_is_refused(study_dir: Path, tmp_path: Path) -> None:
         result.stderr
     )
     assert not (tmp_path / "r.html").exists()
+
+
+def test_a_study_run_is_drawn_with_its_set_and_grid_values(tmp_path: Path) -> None:
+    study = tmp_path / "cone.toml"
+    study.write_text(
+        f'name = "cone"\nscenarios = ["{R1}"]\nstrategies = ["arbr"]\nperceptions = ["conic"]\n'
+        'runs = 1\nseed = 7\nset = ["params.conic.range_m=3.0"]\n\n'
+        '[grid]\n"params.conic.fov_deg" = [40.0]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    assert invoke("study", "run", study, "--out", out).exit_code == 0
+    page = tmp_path / "run0.html"
+    result = invoke("replay", out, "--run", "0", "--out", page)
+    assert result.exit_code == 0, result.output
+    data = page_data(page.read_text(encoding="utf-8"))
+    angles = data["cone"]["angles"]
+    assert np.degrees(angles[-1] - angles[0]) == pytest.approx(40.0, abs=0.01)  # not 65°
+    assert max(max(r) for f in data["frames"]["reach"] for r in f) == pytest.approx(3.0)
+
+
+def test_bad_tracks_or_headings_in_a_trace_are_refused(r1_arbr: Path, tmp_path: Path) -> None:
+    for key, bad in (("tracks", {"robot1": {"human1": [1.0, 2.0]}}), ("headings", [0.0])):
+        run = copy_run(r1_arbr, tmp_path / key)
+        lines = (run / "trace.jsonl").read_text(encoding="utf-8").splitlines()
+        n = next(i for i, line in enumerate(lines) if '"poses"' in line)
+        e = json.loads(lines[n])
+        e[key] = bad
+        lines[n] = json.dumps(e)
+        (run / "trace.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        out = tmp_path / f"{key}.html"
+        result = invoke("replay", run, "--out", out)
+        assert result.exit_code == 2
+        assert f"trace.jsonl: line {n + 1}: expected '{key}' to be an object of" in result.stderr
+        assert not out.exists()
