@@ -730,3 +730,21 @@ def test_bad_tracks_or_headings_in_a_trace_are_refused(r1_arbr: Path, tmp_path: 
         assert result.exit_code == 2
         assert f"trace.jsonl: line {n + 1}: expected '{key}' to be an object of" in result.stderr
         assert not out.exists()
+
+
+def test_a_track_ellipse_has_the_covariance_axes(tiny_world: World) -> None:
+    # σ 2 m along 30°, 1 m across: C = R diag(4, 1) Rᵀ
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    cov = np.array([[c, -s], [s, c]]) @ np.diag([4.0, 1.0]) @ np.array([[c, s], [-s, c]])
+    base = synthetic_run([])
+    sample = {"r2": {"h1": [5.0, 3.0, cov[0, 0], cov[0, 1], cov[1, 1]]}}
+    run = RunFiles(
+        base.folder, base.record, [], base.t, base.robot_ids, base.robot_xy,
+        base.human_ids, base.human_xy, None, [sample] * len(base.t),
+    )  # fmt: skip
+    scene = Scene(tiny_world, [], {}, [None, 1.0], None, 0.5, 0.3)
+    tl = build_timeline(run, scene, np.array([0.0, 2.0]))
+    assert tl.track_ids == ["h1"] and tl.tracks[1][0] == []
+    [(person, x, y, a, b, angle)] = tl.tracks[1][1]
+    assert (person, x, y) == (0, 5.0, 3.0)
+    assert (a, b, np.degrees(angle)) == pytest.approx((2.0, 1.0, 30.0), abs=1e-2)
