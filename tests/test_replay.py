@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 R1 = ROOT / "worlds" / "arena-r1" / "r-i.toml"
 CHROMIUM = Path("/usr/bin/chromium")
 # the arena's 8 × 6 m plus a 0.3 m margin at 720 px for the longer side, plus the header
-R1_SIZE = (720, 554 + 44)
+# and the footer (scale bar, legend)
+R1_SIZE = (720, 554 + 44 + 48)
 
 
 def invoke(*args: str | Path) -> Result:
@@ -51,6 +52,22 @@ def r1_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     result = invoke("run", R1, "--seed", "1", "--out", out)
     assert result.exit_code == 0, result.output
     return out
+
+
+@pytest.fixture(scope="module")
+def r1_arbr(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """R-I under ARBR with the conic camera: two rebids, each settled by active coordination."""
+    out = tmp_path_factory.mktemp("r1-arbr") / "run"
+    result = invoke(
+        "run", R1, "--strategy", "arbr", "--perception", "conic", "--seed", "1", "--out", out
+    )
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def read_trace(run: Path) -> list[dict[str, Any]]:
+    lines = (run / "trace.jsonl").read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines]
 
 
 def copy_run(run: Path, dest: Path) -> Path:
@@ -67,6 +84,73 @@ def test_run_out_records_the_scenario_file_and_world(r1_run: Path) -> None:
     assert rec["world_path"] == str(R1.parent)
 
 
+# --- what the trace holds for a replay -------------------------------------------------
+
+
+def test_the_r_i_arbr_trace_has_tracks_headings_and_the_rebid_events(r1_arbr: Path) -> None:
+    trace = read_trace(r1_arbr)
+    poses = [e for e in trace if e["kind"] == "poses"]
+    # every sample has both robots' headings and tracks (the last may fall between steps)
+    assert all(set(e["headings"]) == {"robot1", "robot2"} for e in poses[:-1])
+    assert all(set(e["tracks"]) == {"robot1", "robot2"} for e in poses[:-1])
+    tracked = [
+        (e, rid, v) for e in poses[:-1] for rid, people in e["tracks"].items()
+        for v in people.values()
+    ]  # fmt: skip
+    assert len(tracked) > 200
+    for e, _, (x, y, cxx, cxy, cyy) in tracked:
+        # a 2 × 2 covariance, and a mean near the person's true position
+        assert cxx > 0 and cyy > 0 and cxx * cyy - cxy * cxy > 0
+        true = e["humans"]["human1"]
+        assert np.hypot(x - true[0], y - true[1]) < 0.5
+    # the camera loses the person now and then: the uncertainty grows while unseen
+    assert max(v[2] for _, _, v in tracked) > 10 * min(v[2] for _, _, v in tracked)
+    kinds = [(e["kind"], e.get("robot"), e.get("task")) for e in trace if e["kind"] != "poses"]
+    expected = [
+        ("rbrt", "robot1", "task1"),  # the risk of task1 rises: robot1 stops (waits)
+        ("stop", "robot1", "task1"),
+        ("rebid", "robot1", "task1"),
+        ("contract", "robot2", "task1"),  # robot2 buys it: active coordination
+        ("rbrt", "robot2", "task1"),
+        ("stop", "robot2", "task1"),
+        ("rebid", "robot2", "task1"),
+        ("contract", "robot1", "task1"),
+        ("task_done", "robot1", "task1"),
+    ]
+    it = iter(kinds)
+    assert all(step in it for step in expected), kinds  # in this order
+    stops = [e for e in trace if e["kind"] == "stop"]
+    assert [e["reason"] for e in stops] == ["rbrt", "rbrt"]
+
+
+def test_headings_follow_the_direction_of_travel(r1_arbr: Path) -> None:
+    poses = [e for e in read_trace(r1_arbr) if e["kind"] == "poses"]
+    a, b = poses[20], poses[21]  # robot1 drives to task1 from t = 0 to 5 s
+    dx, dy = np.subtract(b["robots"]["robot1"], a["robots"]["robot1"])
+    assert np.hypot(dx, dy) > 0.03
+    assert abs(np.arctan2(dy, dx) - a["headings"]["robot1"]) < 1e-3
+
+
+def test_the_record_does_not_change_with_tracks() -> None:
+    from desmrta.api import run_scenario
+
+    plain = run_scenario(R1, strategy="arbr", perception="conic", seed=3)
+    sampled = run_scenario(R1, strategy="arbr", perception="conic", seed=3, tracks=True)
+    assert json.dumps(plain.record) == json.dumps(sampled.record)
+    assert not any("tracks" in e or "headings" in e for e in plain.trace)
+    strip = [{k: v for k, v in e.items() if k not in ("tracks", "headings")} for e in sampled.trace]
+    assert strip == plain.trace
+
+
+def test_safety_halts_are_trace_events(r1_run: Path) -> None:
+    rec = json.loads((r1_run / "run.json").read_text(encoding="utf-8"))
+    trace = read_trace(r1_run)
+    for robot in rec["robots"]:
+        halts = [e for e in trace if e["kind"] == "halt" and e["robot"] == robot["id"]]
+        assert len(halts) == robot["halts"]
+    assert sum(r["halts"] for r in rec["robots"]) >= 1  # R-I seed 1: robot1 halts once
+
+
 # --- GIF -------------------------------------------------------------------------------
 
 
@@ -74,7 +158,7 @@ def test_gif_replay_has_the_frames_and_size_expected(r1_run: Path, tmp_path: Pat
     out = tmp_path / "r1.gif"
     result = invoke("replay", r1_run, "--out", out, "--fps", "5", "--to", "3")
     assert result.exit_code == 0, result.output
-    assert f"wrote {out}: 16 frames, 720 × 598 px" in result.stdout
+    assert f"wrote {out}: 16 frames, 720 × 646 px" in result.stdout
     with Image.open(out) as gif:
         assert gif.format == "GIF"
         assert gif.size == R1_SIZE
@@ -188,6 +272,112 @@ def test_html_replay_plays_in_headless_chromium(r1_run: Path, tmp_path: Path) ->
     assert (np.abs(pixels.astype(int) - 0x44).max(axis=-1) < 8).mean() > 0.05
 
 
+CAPTIONS = [  # R-I under ARBR, seed 1: what happens, and when
+    (5.0, "robot1 stops: risk of task1 rising"),
+    (5.0, "robot1 puts task1 up for rebid"),
+    (5.25, "task1 → robot2 by active coordination (from robot1)"),
+    (11.0, "robot2 stops: risk of task1 rising"),
+    (11.0, "robot2 puts task1 up for rebid"),
+    (11.25, "task1 → robot1 by active coordination (from robot2)"),
+]
+
+
+def test_the_html_replay_shows_the_captions_at_the_right_times(
+    r1_arbr: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    data = page_data(out.read_text(encoding="utf-8"))
+    caps = [(c["t"], c["text"]) for c in data["captions"]]
+    for cap in CAPTIONS:
+        assert cap in caps, caps
+    frames = data["frames"]
+    for t0, text in CAPTIONS:
+        i = caps.index((t0, text))
+        up = [k for k, shown in enumerate(frames["captions"]) if i in shown]
+        # from its event's frame for HOLD_S (3 s) of the run, and at no other frame
+        expected = [k for k, t in enumerate(frames["t"]) if t0 - 1e-9 <= t < t0 + 3.0 - 1e-9]
+        # the first frame at or after the event, a frame step (0.1 s at 10 fps) at most
+        assert up == expected and t0 - 1e-9 <= frames["t"][up[0]] < t0 + 0.1 - 1e-9
+    # nothing is said before the first rebid; the task's completion is said at the end
+    assert all(
+        not shown for t, shown in zip(frames["t"], frames["captions"], strict=True) if t < 5.0
+    )
+    last = [data["captions"][i]["text"] for i in frames["captions"][-1]]
+    assert last[0] == "robot1 completes task1"
+
+
+def test_the_html_replay_draws_tracks_risk_legend_and_scale(r1_arbr: Path, tmp_path: Path) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    data = page_data(out.read_text(encoding="utf-8"))
+    frames = data["frames"]
+    assert data["track_ids"] == ["human1"]
+    # each robot's predicted track: its 1σ semi-axes are the covariance's eigenvalues' roots
+    poses = {round(e["t"], 3): e for e in read_trace(r1_arbr) if e["kind"] == "poses"}
+    k = 40
+    tracks = poses[round(frames["t"][k], 3)]["tracks"]
+    for j, rid in enumerate(["robot1", "robot2"]):
+        [(person, x, y, a, b, _)] = frames["tracks"][k][j]
+        mx, my, cxx, cxy, cyy = tracks[rid]["human1"]
+        assert (person, x, y) == (0, mx, my)
+        lam = np.linalg.eigvalsh([[cxx, cxy], [cxy, cyy]])
+        assert (a, b) == pytest.approx((np.sqrt(lam[1]), np.sqrt(lam[0])), abs=1e-4)
+    # the risk of its active task beside a robot driving to it; none for one without a goal
+    labels = frames["robot_label"]
+    at = {round(t, 2): k for k, t in enumerate(frames["t"])}
+    assert re.fullmatch(r"robot2 · risk \d+\.\d\d", labels[at[8.0]][1])
+    assert labels[at[8.0]][0] == "robot1"  # sold task1 at 5.2 s: no goal
+    assert labels[at[5.1]][0].startswith("robot1 wait · risk ")
+    assert data["scale_bar_m"] == 1.0  # 8.6 m across: the longest round step ≤ 1.4 m
+    assert [key for key, _ in data["legend"]] == [
+        "trail", "ahead", "person", "track", "task", "wait", "halt"
+    ]  # fmt: skip
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="headless Chromium (/usr/bin/chromium) absent")
+def test_headless_chromium_shows_the_captions_of_the_frame(r1_arbr: Path, tmp_path: Path) -> None:
+    out = tmp_path / "arbr.html"
+    assert invoke("replay", r1_arbr, "--out", out).exit_code == 0
+    frames = page_data(out.read_text(encoding="utf-8"))["frames"]
+    at = {round(t, 2): k for k, t in enumerate(frames["t"])}
+
+    def captions(t: float) -> list[str]:
+        url = f"{out.as_uri()}?frame={at[t]}"
+        dom = chromium("--dump-dom", "--virtual-time-budget=2000", url, tmp_path=tmp_path)
+        assert dom.returncode == 0, dom.stderr[-2000:]
+        assert f"frame {at[t]}</title>" in dom.stdout
+        return re.findall(r'<div class="caption" data-t="[^"]*">([^<]*)</div>', dom.stdout)
+
+    assert captions(4.9) == []
+    assert captions(5.3) == [
+        "  5.25 s  task1 → robot2 by active coordination (from robot1)",
+        "  5.00 s  robot1 puts task1 up for rebid",
+        "  5.00 s  robot1 stops: risk of task1 rising",
+    ]
+    assert captions(8.3) == []
+
+
+def test_labels_are_placed_apart() -> None:
+    from desmrta.replay.labels import place, text_box
+
+    # three labels at one point and a fixed one where the first choice would go
+    fixed = [text_box(108.0, 81.0, "task1")]
+    anchors = [(100.0, 100.0, 5.0)] * 3
+    texts = ["robot1 · risk 0.50", "robot2", "human1"]
+    offsets = place(anchors, texts, fixed, bounds=(0.0, 0.0, 400.0, 300.0))
+    boxes = fixed + [
+        text_box(x + dx, y + dy, s)
+        for (x, y, _), (dx, dy), s in zip(anchors, offsets, texts, strict=True)
+    ]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    # near the map's right edge a label goes to the left
+    [(dx, _)] = place([(395.0, 100.0, 5.0)], ["robot1"], bounds=(0.0, 0.0, 400.0, 300.0))
+    assert dx < 0
+
+
 # --- the state rebuilt from a trace ----------------------------------------------------
 
 
@@ -249,6 +439,28 @@ def test_goals_waiting_halts_and_task_holders_follow_the_events(tiny_world: Worl
     assert tl.heading[0, 1] == pytest.approx(1.0)
     assert np.isnan(tl.human_xy[:2, 0]).all() and tl.human_xy[-1, 0].tolist() == [5.0, 3.0]
     assert tl.cone_reach is None
+
+
+def test_halts_and_headings_come_from_the_trace_when_it_has_them(tiny_world: World) -> None:
+    events = [
+        {"t": 0.0, "kind": "go", "robot": "r1", "task": "a"},
+        {"t": 0.5, "kind": "halt", "robot": "r1", "task": "a"},
+        {"t": 1.0, "kind": "halt_end", "robot": "r1", "task": "a"},
+    ]
+    scene = Scene(tiny_world, ["a"], {"a": (3.5, 1.0)}, [None, 1.0], None, 0.5, 0.3)
+    base = synthetic_run(events)
+    heading = np.full(base.robot_xy.shape[:2], 0.25)
+    heading[:, 1] = np.nan  # r2's samples carry none: inferred (its initial heading)
+    run = RunFiles(
+        base.folder, base.record, events, base.t, base.robot_ids, base.robot_xy,
+        base.human_ids, base.human_xy, heading, [],
+    )  # fmt: skip
+    tl = build_timeline(run, scene, np.array([0.25, 0.75, 1.75]))
+    # halted from halt to halt_end; standing still at 1.75 s is not a halt in such a trace
+    assert tl.state[:, 0].tolist() == [MOVING, HALTED, MOVING]
+    assert tl.heading[:, 0].tolist() == [0.25] * 3
+    assert tl.heading[:, 1].tolist() == [1.0] * 3
+    assert tl.tracks == [[], [], []]
 
 
 def test_cones_are_cut_by_walls(walled_world: World) -> None:
@@ -401,3 +613,138 @@ def test_a_failure_while_rendering_leaves_nothing(
     out = tmp_path / "x.gif"
     assert_refused(invoke("replay", r1_run, "--out", out), str(out), "No space left")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- a study's run ---------------------------------------------------------------------
+
+STUDY = ROOT / "tests" / "data" / "studies" / "arena-small.toml"
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """arena-small: runs 0–1 non-adaptive, 2–3 ARBR; the first of each cell keeps its trace."""
+    out = tmp_path_factory.mktemp("study") / "out"
+    result = invoke("study", "run", STUDY, "--out", out)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_a_study_run_is_replayed_from_its_kept_trace(study_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run2.html"
+    result = invoke("replay", study_dir, "--run", "2", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert result.stderr == ""  # the scenario was found: nothing guessed
+    data = page_data(out.read_text(encoding="utf-8"))
+    rows = [json.loads(line) for line in (study_dir / "runs.jsonl").read_text().splitlines()]
+    [row] = [r for r in rows if r["index"] == 2]
+    assert data["ident"] == f"R-I · arbr · global · seed {row['seed']}"
+    # the kept trace has the predicted tracks, and the replay draws them
+    assert any(frame[0] for frame in data["frames"]["tracks"])
+    assert data["tasks"] == [{"id": "task1", "xy": [3.6, 5.0]}]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--run", "1"],
+            r"traces/[0-9a-f]+-0001\.jsonl: --run: run 1 \([0-9a-f]+-0001\) kept no trace "
+            r"\(a study keeps the first keep_traces runs of each cell\); runs with a trace: 0, 2",
+        ),
+        (
+            ["--run", "7"],
+            r"runs\.jsonl: --run: expected a run of the journal \(runs 0–3\), found 7",
+        ),
+        ([], r"a study folder: choose one of its runs with --run N \(runs with a trace: 0, 2\)"),
+    ],
+)
+def test_a_study_run_without_a_trace_is_refused(
+    study_dir: Path, tmp_path: Path, args: list[str], message: str
+) -> None:
+    out = tmp_path / "r.html"
+    result = invoke("replay", study_dir, *args, "--out", out)
+    assert result.exit_code == 2
+    assert re.search(message, result.stderr), result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1  # one line, no traceback
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_run_on_a_run_folder_or_a_bad_number_is_refused(r1_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "r.html"
+    result = invoke("replay", r1_run, "--run", "0", "--out", out)
+    assert result.exit_code == 2
+    assert "runs.jsonl: expected a study folder (holding runs.jsonl) for --run" in result.stderr
+    result = invoke("replay", r1_run, "--run", "-1", "--out", out)
+    assert result.exit_code == 2 and "--run" in result.stderr
+    missing = tmp_path / "nothing"
+    result = invoke("replay", missing, "--run", "0", "--out", out)
+    assert result.exit_code == 2 and f"{missing}: study folder not found" in result.stderr
+    assert not out.exists()
+
+
+def test_a_failed_study_run_is_refused(study_dir: Path, tmp_path: Path) -> None:
+    study = copy_run(study_dir, tmp_path / "study")
+    journal = study / "runs.jsonl"
+    rows = [json.loads(line) for line in journal.read_text().splitlines()]
+    [first] = [r for r in rows if r["index"] == 0]
+    rows.append({**first, "status": "error", "error": "Traceback …"})  # retried, and failed
+    journal.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    result = invoke("replay", study, "--run", "0", "--out", tmp_path / "r.html")
+    assert result.exit_code == 2
+    assert "--run: run 0 (" in result.stderr and ") failed: there is nothing to replay" in (
+        result.stderr
+    )
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_a_study_run_is_drawn_with_its_set_and_grid_values(tmp_path: Path) -> None:
+    study = tmp_path / "cone.toml"
+    study.write_text(
+        f'name = "cone"\nscenarios = ["{R1}"]\nstrategies = ["arbr"]\nperceptions = ["conic"]\n'
+        'runs = 1\nseed = 7\nset = ["params.conic.range_m=3.0"]\n\n'
+        '[grid]\n"params.conic.fov_deg" = [40.0]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    assert invoke("study", "run", study, "--out", out).exit_code == 0
+    page = tmp_path / "run0.html"
+    result = invoke("replay", out, "--run", "0", "--out", page)
+    assert result.exit_code == 0, result.output
+    data = page_data(page.read_text(encoding="utf-8"))
+    angles = data["cone"]["angles"]
+    assert np.degrees(angles[-1] - angles[0]) == pytest.approx(40.0, abs=0.01)  # not 65°
+    assert max(max(r) for f in data["frames"]["reach"] for r in f) == pytest.approx(3.0)
+
+
+def test_bad_tracks_or_headings_in_a_trace_are_refused(r1_arbr: Path, tmp_path: Path) -> None:
+    for key, bad in (("tracks", {"robot1": {"human1": [1.0, 2.0]}}), ("headings", [0.0])):
+        run = copy_run(r1_arbr, tmp_path / key)
+        lines = (run / "trace.jsonl").read_text(encoding="utf-8").splitlines()
+        n = next(i for i, line in enumerate(lines) if '"poses"' in line)
+        e = json.loads(lines[n])
+        e[key] = bad
+        lines[n] = json.dumps(e)
+        (run / "trace.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        out = tmp_path / f"{key}.html"
+        result = invoke("replay", run, "--out", out)
+        assert result.exit_code == 2
+        assert f"trace.jsonl: line {n + 1}: expected '{key}' to be an object of" in result.stderr
+        assert not out.exists()
+
+
+def test_a_track_ellipse_has_the_covariance_axes(tiny_world: World) -> None:
+    # σ 2 m along 30°, 1 m across: C = R diag(4, 1) Rᵀ
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    cov = np.array([[c, -s], [s, c]]) @ np.diag([4.0, 1.0]) @ np.array([[c, s], [-s, c]])
+    base = synthetic_run([])
+    sample = {"r2": {"h1": [5.0, 3.0, cov[0, 0], cov[0, 1], cov[1, 1]]}}
+    run = RunFiles(
+        base.folder, base.record, [], base.t, base.robot_ids, base.robot_xy,
+        base.human_ids, base.human_xy, None, [sample] * len(base.t),
+    )  # fmt: skip
+    scene = Scene(tiny_world, [], {}, [None, 1.0], None, 0.5, 0.3)
+    tl = build_timeline(run, scene, np.array([0.0, 2.0]))
+    assert tl.track_ids == ["h1"] and tl.tracks[1][0] == []
+    [(person, x, y, a, b, angle)] = tl.tracks[1][1]
+    assert (person, x, y) == (0, 5.0, 3.0)
+    assert (a, b, np.degrees(angle)) == pytest.approx((2.0, 1.0, 30.0), abs=1e-2)

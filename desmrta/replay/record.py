@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,12 @@ class RunFiles:
         robot_xy: robot positions at the samples, shape (n, robots, 2).
         human_ids: every person seen in a ``poses`` event, in order of appearance.
         human_xy: their positions, shape (n, humans, 2); NaN while absent.
+        robot_heading: the robots' recorded headings [rad], shape (n, robots), NaN where
+            a sample has none; ``None``: no headings at all (they are then inferred).
+        tracks: per sample, what each robot's tracker holds: robot id → person id →
+            ``[x, y, cov_xx, cov_xy, cov_yy]``; empty where the trace has no ``tracks``.
+        record_file: where the record came from (``run.json``, or a study's journal).
+        overrides: ``--set`` overrides the run was made with (a study cell's grid values).
     """
 
     folder: Path
@@ -39,6 +45,10 @@ class RunFiles:
     robot_xy: np.ndarray
     human_ids: list[str]
     human_xy: np.ndarray
+    robot_heading: np.ndarray | None = None
+    tracks: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
+    record_file: Path | None = None
+    overrides: tuple[str, ...] = ()
 
     @property
     def end_s(self) -> float:
@@ -64,11 +74,27 @@ def read_run(folder: str | Path) -> RunFiles:
     if not folder.is_dir():
         raise UserError(f"expected a run folder (holding {RUN_JSON} and {TRACE})", file=folder)
     record = _read_record(folder / RUN_JSON)
+    return read_trace_of(folder, record, folder / TRACE, folder / RUN_JSON)
+
+
+def read_trace_of(
+    folder: Path,
+    record: dict[str, Any],
+    trace: Path,
+    record_file: Path,
+    overrides: tuple[str, ...] = (),
+) -> RunFiles:
+    """The run of ``record`` (checked) with its trace file ``trace``.
+
+    Raises:
+        UserError: a missing, torn or invalid trace, or one with no poses.
+    """
     robot_ids = [str(r["id"]) for r in record["robots"]]
-    events, poses = _read_trace(folder / TRACE)
+    events, poses = _read_trace(trace)
     if not poses:
-        raise UserError("no 'poses' events: nothing to replay", file=folder / TRACE)
-    return _assemble(folder, record, events, poses, robot_ids)
+        raise UserError("no 'poses' events: nothing to replay", file=trace)
+    run = _assemble(folder, record, events, poses, robot_ids, trace)
+    return replace(run, record_file=record_file, overrides=overrides)
 
 
 def _read_record(path: Path) -> dict[str, Any]:
@@ -80,13 +106,22 @@ def _read_record(path: Path) -> dict[str, Any]:
         raise UserError(f"not a valid run record: {exc}", file=path) from None
     if not isinstance(record, dict):
         raise UserError("expected a JSON object (the run record)", file=path)
+    check_record(record, path)
+    return record
+
+
+def check_record(record: dict[str, Any], path: Path) -> None:
+    """That ``record`` has what a replay reads: robots with ids, scenario, strategy, perception.
+
+    Raises:
+        UserError: naming ``path`` and the field.
+    """
     robots = record.get("robots")
     if not isinstance(robots, list) or not all(isinstance(r, dict) and "id" in r for r in robots):
         raise UserError("expected an array of robots with ids", file=path, field="robots")
     for key in ("scenario", "strategy", "perception"):
         if not isinstance(record.get(key), str):
             raise UserError("expected a string", file=path, field=key)
-    return record
 
 
 def _read_trace(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
@@ -129,6 +164,9 @@ def _read_trace(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]
                     file=path,
                     field=f"line {n}",
                 )
+            bad = _bad_samples(e)
+            if bad:
+                raise UserError(bad, file=path, field=f"line {n}")
             poses.append(e)
         else:
             events.append(e)
@@ -150,12 +188,38 @@ def _valid_poses(e: dict[str, Any]) -> bool:
     return True
 
 
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _bad_samples(e: dict[str, Any]) -> str:
+    """What is wrong with a ``poses`` event's optional ``headings`` and ``tracks``, or ''."""
+    headings = e.get("headings", {})
+    if not isinstance(headings, dict) or not all(_number(v) for v in headings.values()):
+        return "expected 'headings' to be an object of angles [rad]"
+    tracks = e.get("tracks", {})
+    if not isinstance(tracks, dict) or not all(
+        isinstance(people, dict)
+        and all(
+            isinstance(v, list) and len(v) == 5 and all(_number(x) for x in v)
+            for v in people.values()
+        )
+        for people in tracks.values()
+    ):
+        return (
+            "expected 'tracks' to be an object of robots, each an object of people "
+            "[x, y, cov_xx, cov_xy, cov_yy]"
+        )
+    return ""
+
+
 def _assemble(
     folder: Path,
     record: dict[str, Any],
     events: list[dict[str, Any]],
     poses: list[dict[str, Any]],
     robot_ids: list[str],
+    trace: Path,
 ) -> RunFiles:
     n = len(poses)
     human_ids: list[str] = []
@@ -169,15 +233,22 @@ def _assemble(
     robot_xy = np.full((n, len(robot_ids), 2), np.nan)
     human_xy = np.full((n, len(human_ids), 2), np.nan)
     hcol = {h: j for j, h in enumerate(human_ids)}
+    heading = np.full((n, len(robot_ids)), np.nan)
+    tracks: list[dict[str, dict[str, list[float]]]] = []
     for k, p in enumerate(poses):
         for j, rid in enumerate(robot_ids):
             xy = p["robots"].get(rid)
             if xy is None:
                 raise UserError(
-                    f"robot {rid!r} of {RUN_JSON} has no pose at t={p['t']}",
-                    file=folder / TRACE,
+                    f"robot {rid!r} of the record has no pose at t={p['t']}", file=trace
                 )
             robot_xy[k, j] = xy
+            h = p.get("headings", {}).get(rid)
+            if h is not None:
+                heading[k, j] = h
+        tracks.append(p.get("tracks", {}))
         for hid, xy in p["humans"].items():
             human_xy[k, hcol[hid]] = xy
-    return RunFiles(folder, record, events, t, robot_ids, robot_xy, human_ids, human_xy)
+    return RunFiles(
+        folder, record, events, t, robot_ids, robot_xy, human_ids, human_xy, heading, tracks
+    )
