@@ -81,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             order = ("base", "head") if i % 2 == 0 else ("head", "base")
             for name in order:
                 times[name].append(main_job(trees[name], d / f"{name}-{i}", args.jobs, env))
+                # each figure as it comes: a run cut short still leaves its measurements
+                print(f"{name} {i}: {times[name][-1]:.1f} s", file=sys.stderr, flush=True)
     med = {k: statistics.median(v) for k, v in times.items()}
     result = {
         "base": args.base,
