@@ -1,9 +1,86 @@
-"""desmrta: discrete-event simulation of human-aware multi-robot task allocation."""
+"""desmrta: discrete-event simulation of human-aware multi-robot task allocation.
+
+The public API: everything a plugin needs is importable from here (and the conformance
+checks from :mod:`desmrta.testing`); the built-in plugins use nothing else. The modules
+these names come from are the kernel's own and may move.
+"""
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from desmrta.comms import Message
+from desmrta.errors import PluginError, SpecError, UserError
 from desmrta.hookspecs import hookimpl
+from desmrta.interfaces import (
+    Agent,
+    BoolArray,
+    Executor,
+    ExecutorSession,
+    Factory,
+    FloatArray,
+    HumanContext,
+    HumanMotionModel,
+    Metric,
+    MetricInfo,
+    MetricInputs,
+    NavigationModel,
+    Navigator,
+    Perceiver,
+    PerceptionModel,
+    ResolvedHuman,
+    SocialCostModel,
+    SocialCostShape,
+    Strategy,
+    StrategyFactory,
+    Trajectory,
+    WorldLoader,
+)
+from desmrta.market import Evaluation, Market
+from desmrta.plugins import build_registries, default_registries
+from desmrta.registry import Entry, Provider, Registry
+from desmrta.schema import spec_field
+from desmrta.strategy import MarketStrategy
+from desmrta.world import Spot, World
 
-__all__ = ["__version__", "hookimpl"]
+__all__ = [
+    "Agent",
+    "BoolArray",
+    "Entry",
+    "Evaluation",
+    "Executor",
+    "ExecutorSession",
+    "Factory",
+    "FloatArray",
+    "HumanContext",
+    "HumanMotionModel",
+    "Market",
+    "MarketStrategy",
+    "Message",
+    "Metric",
+    "MetricInfo",
+    "MetricInputs",
+    "NavigationModel",
+    "Navigator",
+    "Perceiver",
+    "PerceptionModel",
+    "PluginError",
+    "Provider",
+    "Registry",
+    "ResolvedHuman",
+    "SocialCostModel",
+    "SocialCostShape",
+    "SpecError",
+    "Spot",
+    "Strategy",
+    "StrategyFactory",
+    "Trajectory",
+    "UserError",
+    "World",
+    "WorldLoader",
+    "__version__",
+    "build_registries",
+    "default_registries",
+    "hookimpl",
+    "spec_field",
+]

@@ -9,9 +9,10 @@ buyer and the holder, each step with a time-out, so a lost message never blocks 
 Hoplites' contract rule allows it once per task and pair of robots; a strategy may lift the
 rule for one exchange (ARBR does when its risk trigger fires).
 
-Strategies decide *when* to call :meth:`Market.replan`, :meth:`Market.verify` and
-:meth:`Market.rebid`; the market decides *what*. It is plain Python over a
-:class:`~desmrta.agent.RobotAgent`, testable without a SimPy environment.
+Strategies (through :class:`desmrta.MarketStrategy`, whose ``verify`` checks the stored plan)
+decide *when* to call :meth:`Market.replan`, :meth:`Market.consider_buying` and
+:meth:`Market.rebid`; the market decides *what*. It is plain Python over an
+:class:`~desmrta.interfaces.Agent`, testable without a SimPy environment.
 """
 
 from __future__ import annotations
@@ -24,9 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from desmrta.agent import RobotAgent
 from desmrta.comms import Message
-from desmrta.interfaces import BoolArray, FloatArray
+from desmrta.interfaces import Agent, BoolArray, FloatArray
 from desmrta.plans import CostTable, best_plan
 from desmrta.risk import PathRisk, path_risks
 
@@ -117,7 +117,7 @@ class Market:
 
     # -- evaluation ---------------------------------------------------------------------
 
-    def evaluate(self, agent: RobotAgent) -> Evaluation:
+    def evaluate(self, agent: Agent) -> Evaluation:
         """Distance, risk γ, uncertainty σ and cost of every open task, from here and now."""
         if self.last_eval is not None and self.last_eval.t == agent.now:
             tasks_now = agent.open_tasks()
@@ -189,7 +189,7 @@ class Market:
         self.last_eval = ev
         return ev
 
-    def _dist_between(self, agent: RobotAgent, a: str, b: str) -> float:
+    def _dist_between(self, agent: Agent, a: str, b: str) -> float:
         key = (a, b)
         d = self._between.get(key)
         if d is None:
@@ -197,7 +197,7 @@ class Market:
             self._between[key] = d
         return d
 
-    def forget(self, agent: RobotAgent, robots: set[str]) -> None:
+    def forget(self, agent: Agent, robots: set[str]) -> None:
         """Teammates presumed dead: their plans no longer hold tasks (passive coordination
         re-claims them); an exchange with one of them is abandoned."""
         for rid in robots:
@@ -239,7 +239,7 @@ class Market:
 
     # -- passive coordination ---------------------------------------------------------------
 
-    def replan(self, agent: RobotAgent, reason: str, *, keep_active: bool = False) -> None:
+    def replan(self, agent: Agent, reason: str, *, keep_active: bool = False) -> None:
         """Choose the most profitable plan given teammates' plans, adopt and broadcast it."""
         ev = self.evaluate(agent)
         excluded = set(agent.known_done) | {s.task for s in self.selling.values()}
@@ -263,7 +263,7 @@ class Market:
         self._adopt(agent, list(plan), ev, reason)
 
     def _note_unprofitable(
-        self, agent: RobotAgent, plan: tuple[str, ...], candidates: list[str], ev: Evaluation
+        self, agent: Agent, plan: tuple[str, ...], candidates: list[str], ev: Evaluation
     ) -> None:
         """Trace the tasks this robot leaves although nobody holds them, because no plan
         with them has a positive balance (eq. 1: risk can outweigh the revenue); once per
@@ -295,7 +295,7 @@ class Market:
                     return True
         return False
 
-    def _adopt(self, agent: RobotAgent, plan: list[str], ev: Evaluation, reason: str) -> None:
+    def _adopt(self, agent: Agent, plan: list[str], ev: Evaluation, reason: str) -> None:
         old = list(self.plan)
         self.plan = plan
         self.contracted &= set(plan)
@@ -323,7 +323,7 @@ class Market:
             if t in locked
         }
 
-    def broadcast_plan(self, agent: RobotAgent) -> None:
+    def broadcast_plan(self, agent: Agent) -> None:
         self._lock_claims(agent.now)
         agent.broadcast(
             "plan",
@@ -338,7 +338,7 @@ class Market:
             done=sorted(agent.known_done),
         )
 
-    def execute(self, agent: RobotAgent) -> None:
+    def execute(self, agent: Agent) -> None:
         """Drive to the plan's first task (or stand still without one)."""
         self._lock_claims(agent.now)
         if self.active is None:
@@ -348,13 +348,13 @@ class Market:
         if agent.goal != self.active:
             agent.go_to(self.active)
 
-    def refresh_costs(self, agent: RobotAgent) -> None:
+    def refresh_costs(self, agent: Agent) -> None:
         """Recompute the advertised cost of each task of the plan with current information."""
         ev = self.evaluate(agent)
         self.plan = [t for t in self.plan if t in ev.tasks]
         self.advertised = {t: ev.table.marginal(self.plan, t) for t in self.plan}
 
-    def _drop(self, agent: RobotAgent, task: str, reason: str) -> None:
+    def _drop(self, agent: Agent, task: str, reason: str) -> None:
         was_active = task == self.active
         self.plan = [t for t in self.plan if t != task]
         self.advertised.pop(task, None)
@@ -368,7 +368,7 @@ class Market:
 
     # -- messages -------------------------------------------------------------------------
 
-    def on_message(self, agent: RobotAgent, msg: Message) -> bool:
+    def on_message(self, agent: Agent, msg: Message) -> bool:
         """Handle a market message; returns False for kinds the market does not know."""
         handler = getattr(self, f"_on_{msg.kind}", None)
         if handler is None:
@@ -376,7 +376,7 @@ class Market:
         handler(agent, msg)
         return True
 
-    def _on_plan(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_plan(self, agent: Agent, msg: Message) -> None:
         p = msg.payload
         prev = self.others.get(msg.src)
         if prev is not None and prev.stamp > p["stamp"]:
@@ -437,10 +437,10 @@ class Market:
         t_theirs, c_theirs = info.claims.get(task, (info.stamp, info.costs.get(task, math.inf)))
         return (t_theirs, c_theirs, info.robot) < (t_mine, c_mine, self.robot_id)
 
-    def _on_done(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_done(self, agent: Agent, msg: Message) -> None:
         self.learn_done(agent, msg.payload["task"])
 
-    def learn_done(self, agent: RobotAgent, task: str) -> None:
+    def learn_done(self, agent: Agent, task: str) -> None:
         """A task is done (here or elsewhere): forget it everywhere."""
         agent.known_done.add(task)
         for info in list(self.others.values()):
@@ -465,13 +465,13 @@ class Market:
                 # while it holds a plan (verify only re-advertises it)
                 self.execute(agent)
 
-    def on_arrival(self, agent: RobotAgent, task: str) -> None:
+    def on_arrival(self, agent: Agent, task: str) -> None:
         agent.broadcast("done", task=task)
         self.learn_done(agent, task)
 
     # -- active coordination: buyer ---------------------------------------------------------
 
-    def consider_buying(self, agent: RobotAgent, *, lift_for: str | None = None) -> bool:
+    def consider_buying(self, agent: Agent, *, lift_for: str | None = None) -> bool:
         """Ask the holder of the task this robot could do most cheaply, if any beats its cost.
 
         Args:
@@ -505,9 +505,7 @@ class Market:
         self.request(agent, task, holder, lift=task == lift_for)
         return True
 
-    def request(
-        self, agent: RobotAgent, task: str, holder: str, *, lift: bool, rid: str = ""
-    ) -> None:
+    def request(self, agent: Agent, task: str, holder: str, *, lift: bool, rid: str = "") -> None:
         """Start active coordination for ``task`` with its holder."""
         nid = f"{self.robot_id}#{next(self._nid)}"
         self.bid_log[task] = agent.now
@@ -518,13 +516,13 @@ class Market:
             agent.market.message_timeout_s, lambda: self._buyer_timeout(agent, nid, "requested")
         )
 
-    def _buyer_timeout(self, agent: RobotAgent, nid: str, stage: str) -> None:
+    def _buyer_timeout(self, agent: Agent, nid: str, stage: str) -> None:
         b = self.buying
         if b is not None and b.nid == nid and b.stage == stage:
             agent.trace("coordination_timeout", task=b.task, nid=nid, stage=stage)
             self.buying = None
 
-    def _on_quote(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_quote(self, agent: Agent, msg: Message) -> None:
         b = self.buying
         p = msg.payload
         if b is None or b.nid != p["nid"]:
@@ -557,7 +555,7 @@ class Market:
             agent.send(msg.src, "decline", nid=b.nid)
             self.buying = None
 
-    def _on_confirm(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_confirm(self, agent: Agent, msg: Message) -> None:
         b = self.buying
         p = msg.payload
         if b is None or b.nid != p["nid"]:
@@ -601,7 +599,7 @@ class Market:
 
     # -- active coordination: seller --------------------------------------------------------
 
-    def _on_request(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_request(self, agent: Agent, msg: Message) -> None:
         p = msg.payload
         task, nid, buyer = p["task"], p["nid"], msg.src
         reason = ""
@@ -639,16 +637,16 @@ class Market:
         self.buying = None  # its quote, if it comes, no longer matches and is ignored
         return True
 
-    def _seller_timeout(self, agent: RobotAgent, nid: str) -> None:
+    def _seller_timeout(self, agent: Agent, nid: str) -> None:
         if self.selling.pop(nid, None) is not None:
             agent.trace("coordination_timeout", nid=nid, stage="quoted")
 
-    def _on_decline(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_decline(self, agent: Agent, msg: Message) -> None:
         s = self.selling.pop(msg.payload["nid"], None)
         if s is not None:
             agent.trace("declined", task=s.task, by=msg.src, nid=s.nid)
 
-    def _on_accept(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_accept(self, agent: Agent, msg: Message) -> None:
         s = self.selling.pop(msg.payload["nid"], None)
         if s is None or s.task not in self.plan:
             return  # too late: the quote timed out; the buyer's confirm time-out frees it
@@ -682,7 +680,7 @@ class Market:
 
     # -- rebidding (ARBR) ---------------------------------------------------------------------
 
-    def rebid(self, agent: RobotAgent, task: str) -> None:
+    def rebid(self, agent: Agent, task: str) -> None:
         """Re-open a held task to the team with the contract rule lifted for this round."""
         rid = f"{self.robot_id}@{next(self._nid)}"
         self.bid_log[task] = agent.now
@@ -693,13 +691,13 @@ class Market:
         agent.broadcast("rebid", task=task, cost=cost, rid=rid)
         agent.after(agent.market.message_timeout_s * 2, lambda: self._close_rebid(agent, task, rid))
 
-    def _close_rebid(self, agent: RobotAgent, task: str, rid: str) -> None:
+    def _close_rebid(self, agent: Agent, task: str, rid: str) -> None:
         if self.rebid_open.get(task) == rid:
             del self.rebid_open[task]
             if task in self.plan:
                 agent.trace("rebid_kept", task=task, rid=rid)
 
-    def _on_rebid(self, agent: RobotAgent, msg: Message) -> None:
+    def _on_rebid(self, agent: Agent, msg: Message) -> None:
         p = msg.payload
         task = p["task"]
         if self.buying is not None or task in self.plan or task in agent.known_done:

@@ -26,6 +26,7 @@ import inspect
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from desmrta.api import run_scenario
 from desmrta.plugins import HOOKS, Registries, default_registries
 from desmrta.registry import Entry
 from desmrta.testing.base import ConformanceError, ConformanceWarning
@@ -53,6 +54,7 @@ __all__ = [
     "check_social_cost",
     "check_strategy",
     "check_world_loader",
+    "run_scenario",
     "tiny_scenario",
     "tiny_world",
 ]
