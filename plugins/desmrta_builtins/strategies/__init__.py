@@ -3,9 +3,7 @@
 
 from __future__ import annotations
 
-from desmrta import hookimpl
-from desmrta.interfaces import StrategyFactory
-from desmrta.registry import Registry
+from desmrta import Registry, StrategyFactory, hookimpl
 from desmrta_builtins.strategies.arbr import ARBR
 from desmrta_builtins.strategies.greedy import Greedy
 from desmrta_builtins.strategies.nonadaptive import NonAdaptive

@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import statistics
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
-from desmrta.agent import RobotAgent
-from desmrta.market import Evaluation
-from desmrta.schema import spec_field
-from desmrta_builtins.strategies.market_base import MarketRobot
+from desmrta import Agent, Evaluation, MarketStrategy, spec_field
 
 
 @dataclass(frozen=True)
@@ -148,10 +145,10 @@ class RiskHistory:
         return float(np.dot(x, np.asarray(y) - np.mean(y)) / np.dot(x, x))
 
 
-class ARBRRobot(MarketRobot):
+class ARBRRobot(MarketStrategy):
     def __init__(self, robot_id: str, params: ARBRParams):
         super().__init__(
-            robot_id, allow_lift=True, full_reauction=False, margin_m=params.trade_margin_m
+            robot_id, allow_lift=True, full_reauction=False, trade_margin_m=params.trade_margin_m
         )
         self.p = params
         self.windows: Windows | None = None
@@ -161,7 +158,6 @@ class ARBRRobot(MarketRobot):
         self._motion: dict[str, _Motion] = {}
         #: (task, (person, still episode)): static people a rebid of the task included
         self._static_used: set[tuple[str, tuple[str, int]]] = set()
-        self.waiting_for: str | None = None
 
     def extra_risk_fields(self, task: str) -> dict[str, float]:
         h = self.history.get(task)
@@ -169,7 +165,7 @@ class ARBRRobot(MarketRobot):
             return {}
         return {"filtered": round(h.filtered[-1], 5), "trend": round(h.trend(), 5)}
 
-    def on_planning_step(self, agent: RobotAgent, k: int) -> None:
+    def on_planning_step(self, agent: Agent, k: int) -> None:
         self.forget_dead(agent)
         if self.windows is None:
             self.windows = Windows.of(self.p, 1.0 / agent.planning_period_s)
@@ -182,12 +178,12 @@ class ARBRRobot(MarketRobot):
         self.record_risk(agent, ev, k)
         self.step(agent, k, ev)
 
-    def step(self, agent: RobotAgent, k: int, ev: Evaluation) -> None:
+    def step(self, agent: Agent, k: int, ev: Evaluation) -> None:
         m = self.market
         self._note_bids(agent.now)
         still = self._still(agent)
         if self.waiting_for is not None:
-            self._wait_or_resume(agent)
+            self.wait_or_resume(agent, self._rising)
         fired = False
         active = m.active
         if active is not None and active in ev.tasks and m.buying is None:
@@ -244,7 +240,7 @@ class ARBRRobot(MarketRobot):
         )
         return trig, d_k
 
-    def _fire(self, agent: RobotAgent, t: str, k: int, trig: Trigger) -> None:
+    def _fire(self, agent: Agent, t: str, k: int, trig: Trigger) -> None:
         m = self.market
         agent.count("rebids")
         agent.trace(
@@ -273,24 +269,10 @@ class ARBRRobot(MarketRobot):
             m.replan(agent, f"rbrt on free {t}")
             agent.resume()
 
-    def _wait_or_resume(self, agent: RobotAgent) -> None:
-        """Eq. 8: stay stopped while the held task's risk keeps rising; else go on."""
-        m = self.market
-        t = self.waiting_for
-        if t is None:
-            return
-        if m.buying is not None:
-            return  # an exchange is under way; its outcome decides
-        if m.active != t:
-            self.waiting_for = None
-            agent.resume()
-            m.execute(agent)
-            return
-        h = self.history.get(t)
-        if h is None or h.trend() <= 0:
-            self.waiting_for = None
-            agent.trace("wait_end", task=t)
-            agent.resume()
+    def _rising(self, task: str) -> bool:
+        """Eq. 8: the held task's filtered risk keeps rising (stay stopped)."""
+        h = self.history.get(task)
+        return not (h is None or h.trend() <= 0)
 
     def _note_bids(self, now: float) -> None:
         for t, when in self.market.bid_log.items():
@@ -300,7 +282,7 @@ class ARBRRobot(MarketRobot):
                 gamma = h.filtered[-1] if h and h.filtered else 0.0
                 self.bids[t] = (now, gamma)
 
-    def _still(self, agent: RobotAgent) -> dict[str, tuple[str, int]]:
+    def _still(self, agent: Agent) -> dict[str, tuple[str, int]]:
         """People standing still: person id → (id, its current still episode).
 
         A track is classified once it is ``static_after_s`` old, and re-classified when the
@@ -347,5 +329,5 @@ class _Motion:
 class ARBR:
     Params = ARBRParams
 
-    def create(self, params: Any, robot_id: str) -> ARBRRobot:
+    def create(self, params: ARBRParams | None, robot_id: str) -> ARBRRobot:
         return ARBRRobot(robot_id, params or ARBRParams())

@@ -11,11 +11,8 @@ is made good within a step even if the robot that did the task dies later.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from desmrta.agent import RobotAgent
-from desmrta.comms import Message
-from desmrta.schema import spec_field
+from desmrta import Agent, Message, spec_field
 
 
 @dataclass(frozen=True)
@@ -33,10 +30,10 @@ class GreedyRobot:
         self.claims: dict[str, Claim] = {}
         self.mine: str | None = None
 
-    def start(self, agent: RobotAgent) -> None:
+    def start(self, agent: Agent) -> None:
         self._choose(agent)
 
-    def on_planning_step(self, agent: RobotAgent, k: int) -> None:
+    def on_planning_step(self, agent: Agent, k: int) -> None:
         dead = agent.presumed_dead()
         for task, (_, holder) in list(self.claims.items()):
             if holder in dead:
@@ -49,7 +46,7 @@ class GreedyRobot:
         if self.mine is None and self.params.rebroadcast and agent.known_done:
             agent.broadcast("claim", task=None, cost=None, done=sorted(agent.known_done))
 
-    def on_message(self, agent: RobotAgent, message: Message) -> None:
+    def on_message(self, agent: Agent, message: Message) -> None:
         p = message.payload
         if message.kind == "done":
             self._learn_done(agent, p["task"])
@@ -74,15 +71,15 @@ class GreedyRobot:
                 agent.drop_goal("conflict")
                 self._choose(agent)
 
-    def on_arrival(self, agent: RobotAgent, task_id: str) -> None:
+    def on_arrival(self, agent: Agent, task_id: str) -> None:
         agent.broadcast("done", task=task_id)
         self._learn_done(agent, task_id)
 
-    def on_task_added(self, agent: RobotAgent, task_id: str) -> None:
+    def on_task_added(self, agent: Agent, task_id: str) -> None:
         if self.mine is None:
             self._choose(agent)
 
-    def _learn_done(self, agent: RobotAgent, task: str) -> None:
+    def _learn_done(self, agent: Agent, task: str) -> None:
         agent.known_done.add(task)
         self.claims.pop(task, None)
         if self.mine == task:
@@ -91,7 +88,7 @@ class GreedyRobot:
                 agent.drop_goal("done elsewhere")
             self._choose(agent)
 
-    def _choose(self, agent: RobotAgent) -> None:
+    def _choose(self, agent: Agent) -> None:
         best: tuple[float, str] | None = None
         for task in agent.open_tasks():
             holder = self.claims.get(task)
@@ -115,5 +112,5 @@ class GreedyRobot:
 class Greedy:
     Params = GreedyParams
 
-    def create(self, params: Any, robot_id: str) -> GreedyRobot:
+    def create(self, params: GreedyParams | None, robot_id: str) -> GreedyRobot:
         return GreedyRobot(params or GreedyParams(), robot_id)

@@ -10,12 +10,8 @@ the person after the person turns.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from desmrta.agent import RobotAgent
-from desmrta.market import Evaluation
-from desmrta.schema import spec_field
-from desmrta_builtins.strategies.market_base import MarketRobot
+from desmrta import Agent, Evaluation, MarketStrategy, spec_field
 
 
 @dataclass(frozen=True)
@@ -25,16 +21,16 @@ class NonAdaptiveParams:
     )
 
 
-class NonAdaptiveRobot(MarketRobot):
-    def step(self, agent: RobotAgent, k: int, ev: Evaluation) -> None:
+class NonAdaptiveRobot(MarketStrategy):
+    def step(self, agent: Agent, k: int, ev: Evaluation) -> None:
         self.verify(agent, ev)
 
 
 class NonAdaptive:
     Params = NonAdaptiveParams
 
-    def create(self, params: Any, robot_id: str) -> NonAdaptiveRobot:
+    def create(self, params: NonAdaptiveParams | None, robot_id: str) -> NonAdaptiveRobot:
         p = params or NonAdaptiveParams()
         return NonAdaptiveRobot(
-            robot_id, allow_lift=False, full_reauction=False, margin_m=p.trade_margin_m
+            robot_id, allow_lift=False, full_reauction=False, trade_margin_m=p.trade_margin_m
         )

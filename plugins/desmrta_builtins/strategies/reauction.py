@@ -9,12 +9,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from desmrta.agent import RobotAgent
-from desmrta.market import Evaluation
-from desmrta.schema import spec_field
-from desmrta_builtins.strategies.market_base import MarketRobot
+from desmrta import Agent, Evaluation, MarketStrategy, spec_field
 
 
 @dataclass(frozen=True)
@@ -22,13 +18,13 @@ class PeriodicParams:
     period_s: float = spec_field(2.0, gt=0.0, doc="time between full re-auctions")
 
 
-class PeriodicRobot(MarketRobot):
+class PeriodicRobot(MarketStrategy):
     def __init__(self, robot_id: str, params: PeriodicParams):
-        super().__init__(robot_id, allow_lift=True, full_reauction=True, margin_m=0.0)
+        super().__init__(robot_id, allow_lift=True, full_reauction=True, trade_margin_m=0.0)
         self.params = params
         self._next = params.period_s
 
-    def step(self, agent: RobotAgent, k: int, ev: Evaluation) -> None:
+    def step(self, agent: Agent, k: int, ev: Evaluation) -> None:
         if agent.now + 1e-9 >= self._next:
             self._next += self.params.period_s
             self.market.replan(agent, "periodic")
@@ -41,15 +37,15 @@ class PeriodicRobot(MarketRobot):
 class Periodic:
     Params = PeriodicParams
 
-    def create(self, params: Any, robot_id: str) -> PeriodicRobot:
+    def create(self, params: PeriodicParams | None, robot_id: str) -> PeriodicRobot:
         return PeriodicRobot(robot_id, params or PeriodicParams())
 
 
-class EventOnlyRobot(MarketRobot):
+class EventOnlyRobot(MarketStrategy):
     def __init__(self, robot_id: str):
-        super().__init__(robot_id, allow_lift=True, full_reauction=True, margin_m=0.0)
+        super().__init__(robot_id, allow_lift=True, full_reauction=True, trade_margin_m=0.0)
 
-    def step(self, agent: RobotAgent, k: int, ev: Evaluation) -> None:
+    def step(self, agent: Agent, k: int, ev: Evaluation) -> None:
         events = agent.tracker.pop_events()
         if events:
             kinds = sorted({f"{kind} {pid}" for _, kind, pid in events})
@@ -63,5 +59,5 @@ class EventOnlyRobot(MarketRobot):
 class EventOnly:
     Params = None
 
-    def create(self, params: Any, robot_id: str) -> EventOnlyRobot:
+    def create(self, params: None, robot_id: str) -> EventOnlyRobot:
         return EventOnlyRobot(robot_id)
