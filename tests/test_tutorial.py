@@ -28,7 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "plugins.md"
 EXAMPLE = ROOT / "examples" / "desmrta-example-plugin"
 DIST = "desmrta-example-plugin"
-SECTION = "## Tutorial: a strategy and a perception model from an empty folder"
+SECTIONS = (
+    "## Tutorial: a strategy and a perception model from an empty folder",
+    "## Tutorial: write a market strategy",
+)
 FILE_BLOCK = re.compile(r"```[a-z]*\n# file: (?P<path>\S+)\n(?P<body>.*?)```", re.DOTALL)
 COMMANDS = re.compile(
     r"<!-- tutorial-commands -->\n```\n(?P<body>.*?)```\n<!-- /tutorial-commands -->", re.DOTALL
@@ -36,9 +39,13 @@ COMMANDS = re.compile(
 
 
 def tutorial() -> str:
+    """The tutorials' text: the example package's files, then the market strategy's."""
     text = DOC.read_text(encoding="utf-8")
-    assert SECTION in text, f"docs/plugins.md has no section {SECTION!r}"
-    return text.split(SECTION, 1)[1].split("\n## ", 1)[0]
+    parts = []
+    for section in SECTIONS:
+        assert section in text, f"docs/plugins.md has no section {section!r}"
+        parts.append(text.split(section, 1)[1].split("\n## ", 1)[0])
+    return "\n".join(parts)
 
 
 def tutorial_files() -> dict[str, str]:
@@ -110,14 +117,16 @@ def test_the_tutorial_plugins_conform_in_process(
     assert regs.failures == []
     assert check_all(regs, distribution="(in-process)") == [
         "strategies:nearest-first",
+        "strategies:threshold",
         "perception:ring",
     ]
 
 
 def tutorial_commands() -> list[str]:
-    m = COMMANDS.search(tutorial())
-    assert m, "the tutorial has no <!-- tutorial-commands --> block"
-    return [line for line in m["body"].splitlines() if line.strip()]
+    """Every tutorial's commands, in order (each tutorial has one block)."""
+    blocks = COMMANDS.findall(tutorial())
+    assert len(blocks) == len(SECTIONS), "each tutorial needs one <!-- tutorial-commands --> block"
+    return [line for body in blocks for line in body.splitlines() if line.strip()]
 
 
 def throwaway_venv(where: Path) -> Path:
@@ -187,13 +196,18 @@ def test_the_tutorial_commands_install_list_and_run_its_plugins(tmp_path: Path) 
             record: dict[str, Any] = json.loads(
                 run([str(python), "-m", "desmrta", *args], cwd=ROOT).stdout
             )
-            assert record["strategy"] == "nearest-first" and record["perception"] == "ring"
+            assert record["strategy"] == args[args.index("--strategy") + 1]
+            if "--perception" in args:
+                assert record["perception"] == args[args.index("--perception") + 1]
             assert record["finished"] and all(t["done"] for t in record["tasks"])
-        elif command == "pip install pytest && pytest":
+            assert all(
+                v == (k not in ("deadlock", "livelock")) for k, v in record["invariants"].items()
+            )
+        elif command in ("pip install pytest && pytest", "pytest"):
             # pytest is visible already; run the tutorial's own tests inside the venv
             result = run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider"], folder)
             assert " passed" in result.stdout
         else:
             pytest.fail(f"the tutorial's command {command!r} is not one this test can run")
         done.append(command)
-    assert len(done) == 4
+    assert done == tutorial_commands() and len(done) == 7

@@ -1,2 +1,2 @@
 # file: desmrta_example/__init__.py
-"""An example desmrta plugin: strategy ``nearest-first`` and perception model ``ring``."""
+"""An example desmrta plugin: strategies ``nearest-first`` and ``threshold``, perception ``ring``."""

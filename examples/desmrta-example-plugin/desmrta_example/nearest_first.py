@@ -15,12 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from desmrta import hookimpl
-from desmrta.agent import RobotAgent
-from desmrta.comms import Message
-from desmrta.interfaces import StrategyFactory
-from desmrta.registry import Registry
-from desmrta.schema import spec_field
+from desmrta import Agent, Message, Registry, StrategyFactory, hookimpl, spec_field
 
 XY = tuple[float, float]
 
@@ -43,14 +38,14 @@ class NearestFirstRobot:
         # robot id -> (position, goal) as last announced
         self.seen: dict[str, tuple[XY, str | None]] = {}
 
-    def start(self, agent: RobotAgent) -> None:
+    def start(self, agent: Agent) -> None:
         self._announce(agent)  # the first match waits for everyone's position (step k = 1)
 
-    def on_planning_step(self, agent: RobotAgent, k: int) -> None:
+    def on_planning_step(self, agent: Agent, k: int) -> None:
         self._choose(agent)
         self._announce(agent)
 
-    def on_message(self, agent: RobotAgent, message: Message) -> None:
+    def on_message(self, agent: Agent, message: Message) -> None:
         if message.kind != "where":
             return
         p = message.payload
@@ -60,20 +55,20 @@ class NearestFirstRobot:
             agent.drop_goal("done by a teammate")
             self._choose(agent)
 
-    def on_arrival(self, agent: RobotAgent, task_id: str) -> None:
+    def on_arrival(self, agent: Agent, task_id: str) -> None:
         self.seen[agent.id] = (agent.position(), None)
         self._choose(agent)
         self._announce(agent)
 
-    def on_task_added(self, agent: RobotAgent, task_id: str) -> None:
+    def on_task_added(self, agent: Agent, task_id: str) -> None:
         self._choose(agent)
 
-    def _announce(self, agent: RobotAgent) -> None:
+    def _announce(self, agent: Agent) -> None:
         x, y = agent.position()
         self.seen[agent.id] = ((x, y), agent.goal)
         agent.broadcast("where", x=x, y=y, goal=agent.goal, done=sorted(agent.known_done))
 
-    def _choose(self, agent: RobotAgent) -> None:
+    def _choose(self, agent: Agent) -> None:
         dead = agent.presumed_dead()
         pairs: list[tuple[float, str, str]] = []
         for robot, (xy, goal) in self.seen.items():

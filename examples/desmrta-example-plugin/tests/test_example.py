@@ -6,9 +6,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from desmrta.api import run_scenario
-from desmrta.plugins import default_registries
-from desmrta.testing import check_all, check_perception, check_strategy, tiny_scenario, tiny_world
+from desmrta import default_registries
+from desmrta.testing import (
+    check_all,
+    check_perception,
+    check_strategy,
+    run_scenario,
+    tiny_scenario,
+    tiny_world,
+)
 
 from desmrta_example.nearest_first import NearestFirst
 from desmrta_example.ring import Ring, RingParams
@@ -25,7 +31,7 @@ def test_ring_conforms() -> None:
 
 def test_the_installed_plugins_conform() -> None:
     checked = check_all(distribution="desmrta-example-plugin")
-    assert checked == ["strategies:nearest-first", "perception:ring"]
+    assert checked == ["strategies:nearest-first", "strategies:threshold", "perception:ring"]
     entry = default_registries().strategies.entry("nearest-first")
     assert entry.provider.distribution == "desmrta-example-plugin"
 
