@@ -38,7 +38,7 @@ def market_strategy(plan: list[str]) -> tuple[MarketStrategy, StubAgent]:
     s = MarketStrategy("robot1", allow_lift=True)
     s.market.plan = list(plan)
     agent = StubAgent()
-    s.market.rebid = lambda a, task: agent.calls.append(("rebid", task))  # type: ignore
+    s.market.rebid = lambda a, task: agent.calls.append(("rebid", task))
     s.market.execute = lambda a: agent.calls.append(("execute",))
     return s, agent
 
