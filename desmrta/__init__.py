@@ -10,7 +10,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from desmrta.comms import Message
-from desmrta.errors import PluginError, SpecError, UserError
+from desmrta.errors import PluginError, SpecError, UnknownNameError, UserError
 from desmrta.hookspecs import hookimpl
 from desmrta.interfaces import (
     Agent,
@@ -40,12 +40,15 @@ from desmrta.market import Evaluation, Market
 from desmrta.plugins import build_registries, default_registries
 from desmrta.registry import Entry, Provider, Registry
 from desmrta.schema import spec_field
+from desmrta.social import costmap_values, proxemic_costmap
+from desmrta.spec import Distribution, NavigationSpec
 from desmrta.strategy import MarketStrategy
 from desmrta.world import Spot, World
 
 __all__ = [
     "Agent",
     "BoolArray",
+    "Distribution",
     "Entry",
     "Evaluation",
     "Executor",
@@ -61,6 +64,7 @@ __all__ = [
     "MetricInfo",
     "MetricInputs",
     "NavigationModel",
+    "NavigationSpec",
     "Navigator",
     "Perceiver",
     "PerceptionModel",
@@ -75,12 +79,15 @@ __all__ = [
     "Strategy",
     "StrategyFactory",
     "Trajectory",
+    "UnknownNameError",
     "UserError",
     "World",
     "WorldLoader",
     "__version__",
     "build_registries",
+    "costmap_values",
     "default_registries",
     "hookimpl",
+    "proxemic_costmap",
     "spec_field",
 ]

@@ -103,12 +103,18 @@ def test_every_public_name_is_importable_from_desmrta() -> None:
         assert name in desmrta.__all__
 
 
-def test_the_strategies_and_the_example_import_only_the_public_api() -> None:
-    folders = [ROOT / "plugins" / "desmrta_builtins" / "strategies", ROOT / "examples"]
-    found = [
-        f"{path.relative_to(ROOT)}: desmrta.{m[2]}"
-        for folder in folders
-        for path in sorted(folder.rglob("*.py"))
-        for m in INTERNAL.finditer(path.read_text(encoding="utf-8"))
-    ]
-    assert found == []
+#: the kernel numerics and readers that built-ins other than strategies still use directly
+STILL_INTERNAL = {
+    "plugins/desmrta_builtins/navigation.py": {"fields", "grid"},
+    "plugins/desmrta_builtins/rosmap.py": {"polygonise", "rosmap"},
+    "plugins/desmrta_builtins/recorded.py": {"recorded", "schema"},
+}
+
+
+def test_the_plugins_and_the_example_import_only_the_public_api() -> None:
+    found: dict[str, set[str]] = {}
+    for folder in (ROOT / "plugins", ROOT / "examples"):
+        for path in sorted(folder.rglob("*.py")):
+            for m in INTERNAL.finditer(path.read_text(encoding="utf-8")):
+                found.setdefault(path.relative_to(ROOT).as_posix(), set()).add(m[2])
+    assert found == STILL_INTERNAL

@@ -19,10 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 from urllib.parse import urlsplit
 
-from desmrta import hookimpl
-from desmrta.errors import UserError
-from desmrta.interfaces import Executor
-from desmrta.registry import Registry
+from desmrta import Executor, Registry, UserError, hookimpl
 
 #: how often a task is re-sent after the worker running it died
 WORKER_RETRIES = 2

@@ -21,10 +21,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from desmrta import hookimpl
-from desmrta.interfaces import HumanContext, HumanMotionModel, ResolvedHuman, Trajectory
-from desmrta.registry import Registry
-from desmrta.spec import Distribution
+from desmrta import (
+    Distribution,
+    HumanContext,
+    HumanMotionModel,
+    Registry,
+    ResolvedHuman,
+    Trajectory,
+    hookimpl,
+)
 
 
 def draw(value: float | tuple[float, float] | Distribution, rng: np.random.Generator) -> float:

@@ -13,10 +13,16 @@ from types import MappingProxyType
 
 import numpy as np
 
-from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray, Metric, MetricInfo, MetricInputs
-from desmrta.registry import Registry
-from desmrta.social import costmap_values
+from desmrta import (
+    BoolArray,
+    FloatArray,
+    Metric,
+    MetricInfo,
+    MetricInputs,
+    Registry,
+    costmap_values,
+    hookimpl,
+)
 
 #: samples per chunk: bounds the (R, T, H) arrays of long runs with many people
 _CHUNK_ELEMENTS = 2_000_000

@@ -13,14 +13,17 @@ from typing import Any
 
 import numpy as np
 
-from desmrta import hookimpl
+from desmrta import (
+    FloatArray,
+    NavigationModel,
+    NavigationSpec,
+    Registry,
+    World,
+    hookimpl,
+    spec_field,
+)
 from desmrta.fields import DistanceField, FieldCache, Trails, descend, resample
 from desmrta.grid import OccupancyGrid, rasterise
-from desmrta.interfaces import FloatArray, NavigationModel
-from desmrta.registry import Registry
-from desmrta.schema import spec_field
-from desmrta.spec import NavigationSpec
-from desmrta.world import World
 
 XY = tuple[float, float]
 

@@ -11,11 +11,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from desmrta import hookimpl
-from desmrta.interfaces import BoolArray, FloatArray, PerceptionModel
-from desmrta.registry import Registry
-from desmrta.schema import spec_field
-from desmrta.world import World
+from desmrta import BoolArray, FloatArray, PerceptionModel, Registry, World, hookimpl, spec_field
 
 
 class GlobalPerceiver:

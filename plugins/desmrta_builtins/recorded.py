@@ -23,9 +23,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from desmrta import hookimpl
-from desmrta.errors import SpecError
-from desmrta.interfaces import HumanContext, HumanMotionModel, ResolvedHuman, Trajectory
+from desmrta import (
+    HumanContext,
+    HumanMotionModel,
+    Registry,
+    ResolvedHuman,
+    SpecError,
+    Trajectory,
+    hookimpl,
+)
 from desmrta.recorded import (
     Placement,
     normalise_id,
@@ -34,7 +40,6 @@ from desmrta.recorded import (
     read_eth_ucy,
     read_rosbag,
 )
-from desmrta.registry import Registry
 from desmrta.schema import parse, spec_field
 
 

@@ -10,12 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from desmrta import hookimpl
-from desmrta.interfaces import WorldLoader
+from desmrta import Registry, World, WorldLoader, hookimpl
 from desmrta.polygonise import world_from_map
-from desmrta.registry import Registry
 from desmrta.rosmap import load_map
-from desmrta.world import World
 
 
 class RosMapLoader:

@@ -13,11 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from desmrta import hookimpl
-from desmrta.interfaces import FloatArray, SocialCostModel
-from desmrta.registry import Registry
-from desmrta.schema import spec_field
-from desmrta.social import proxemic_costmap
+from desmrta import FloatArray, Registry, SocialCostModel, hookimpl, proxemic_costmap, spec_field
 
 
 @dataclass(frozen=True)

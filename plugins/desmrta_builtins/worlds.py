@@ -20,11 +20,16 @@ import shapely
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
-from desmrta import hookimpl
-from desmrta.errors import SpecError, UserError
-from desmrta.interfaces import WorldLoader
-from desmrta.registry import Registry
-from desmrta.world import Spot, World
+from desmrta import (
+    Registry,
+    SpecError,
+    Spot,
+    UnknownNameError,
+    UserError,
+    World,
+    WorldLoader,
+    hookimpl,
+)
 
 KINDS = ("boundary", "wall", "obstacle", "room", "door", "spot")
 
@@ -85,8 +90,6 @@ def parse_geojson(data: Any, *, file: Path, name: str, digest: str) -> World:
             )
         kind = props.get("kind")
         if kind not in KINDS:
-            from desmrta.errors import UnknownNameError
-
             if isinstance(kind, str):
                 raise UnknownNameError(
                     "feature kind", kind, KINDS, file=file, field=f"{fpath}.properties.kind"
