@@ -136,13 +136,15 @@ class Market:
             keep = set(self.plan) | set(near[: max(0, limit - len(self.plan))])
             reachable = [t for t in reachable if t in keep]
         shape = agent.social_cost
+        # one speed estimate per step: σ reads it, and the evaluation keeps it
+        all_speeds = tracker.speeds()
         if len(tracker) and reachable:
             paths = [agent.path(t) for t in reachable]
             times = [agent.waypoint_times(p) for p in paths]
             social = shape.covariances(tracker.velocities())
             # σ reads the speed of the people whose motion is significant: a standing
             # person's estimated speed is filter noise, not motion (docs/model.md)
-            speeds = np.where(tracker.moving(), tracker.speeds(), 0.0)
+            speeds = np.where(tracker.moving(), all_speeds, 0.0)
             risk = path_risks(
                 paths,
                 times,
@@ -183,7 +185,7 @@ class Market:
             table,
             list(tracker.ids),
             per_human,
-            tracker.speeds().copy(),
+            all_speeds,
             impacts,
         )
         self.last_eval = ev

@@ -10,7 +10,6 @@ journals and compares.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 from collections import defaultdict
@@ -128,14 +127,13 @@ CODES = {
 }
 
 
-def load(directory: Path) -> list[dict[str, Any]]:
-    rows = []
-    for line in (directory / "runs.jsonl").read_text(encoding="utf-8").splitlines():
-        if line.strip():
-            row = json.loads(line)
-            if row.get("status") == "ok":
-                rows.append(row)
-    return rows
+def load(directory: Path, *, ok_only: bool = True) -> list[dict[str, Any]]:
+    """The journal's rows, one per run (a retried run by its last row), as the report
+    reads them; with ``ok_only`` the finished runs only."""
+    from desmrta.study.journal import latest_rows, read_rows
+
+    rows = latest_rows(read_rows(directory / "runs.jsonl")[0])
+    return [r for r in rows if r.get("status") == "ok"] if ok_only else rows
 
 
 def cells(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
@@ -246,11 +244,7 @@ def rebids(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
 
 def health(directory: Path) -> str:
     """How many runs finished, and how many held every invariant (SPEC §7, docs/reliability)."""
-    every = [
-        json.loads(line)
-        for line in (directory / "runs.jsonl").read_text(encoding="utf-8").splitlines()
-        if line.strip()
-    ]
+    every = load(directory, ok_only=False)
     ok = [r for r in every if r.get("status") == "ok"]
     finished = sum(bool(r["finished"]) for r in ok)
     good = {"unique_owner": True, "no_duplicate_execution": True, "no_lost_task": True}
