@@ -77,19 +77,22 @@ def build_report(study_dir: str | Path, out: str | Path | None = None) -> Report
     (dest / "img").mkdir(exist_ok=True)
     info = tables.metric_info(metric_names(rows))
     label = tables.labels(info)
-    trows = table(rows, list(label))
-    comps = paired(rows, seed=int(manifest.get("root_seed", 0)), metrics=list(label))
-    head = provenance_markdown(manifest)
-    texts = {
-        "table.md": head + tables.table_markdown(trows, label),
-        "table.csv": tables.table_csv(trows, label),
-        "comparisons.md": head + tables.comparisons_markdown(comps, label, TEST),
-        "comparisons.csv": tables.comparisons_csv(comps, info),
-        "runs.csv": tables.runs_csv(rows, label),
-    }
-    for name, text in texts.items():
-        write_atomic(dest / name, text)
-    images = _figures(src, rows, manifest, label, dest)
+    # the figures are most of a report's time: they are drawn on the other cores while
+    # this process computes the tables and comparisons
+    with _Drawing(_render, _figure_jobs(src, rows, manifest, label, dest)) as drawing:
+        trows = table(rows, list(label))
+        comps = paired(rows, seed=int(manifest.get("root_seed", 0)), metrics=list(label))
+        head = provenance_markdown(manifest)
+        texts = {
+            "table.md": head + tables.table_markdown(trows, label),
+            "table.csv": tables.table_csv(trows, label),
+            "comparisons.md": head + tables.comparisons_markdown(comps, label, TEST),
+            "comparisons.csv": tables.comparisons_csv(comps, info),
+            "runs.csv": tables.runs_csv(rows, label),
+        }
+        for name, text in texts.items():
+            write_atomic(dest / name, text)
+        images = _sections(drawing.results())
     _remove_stale(dest / "img", {p for f in images for p in (f.png, f.svg)})
     page = render(manifest, rows, trows, comps, label, images, FILES, TEST, rerun_command)
     write_atomic(dest / "index.html", page)
@@ -157,14 +160,15 @@ class _Config(NamedTuple):
     png: Path
 
 
-def _figures(
+def _figure_jobs(
     src: Path,
     rows: list[dict[str, Any]],
     manifest: dict[str, Any],
     label: dict[str, str],
     dest: Path,
-) -> list[Figure]:
-    """Every figure, section by section, configuration by configuration."""
+) -> list[_Box | _Config]:
+    """What to draw, configuration by configuration: its box plots, and its map and risk
+    plots from the first kept trace of each code."""
     img = dest / "img"
     jobs: list[_Box | _Config] = []
     for k, ((scen, params), rs) in enumerate(_configurations(rows).items()):
@@ -181,8 +185,13 @@ def _figures(
             ordered = [chosen[c] for c in sorted(chosen, key=code_order)]
             world = _world_path(ordered[0][1], manifest)
             jobs.append(_Config(title, world, ordered, img / f"map-{k}.png"))
+    return jobs
+
+
+def _sections(drawn: list[list[Figure]]) -> list[Figure]:
+    """The figures drawn, section by section, each in its configurations' order."""
     out: dict[str, list[Figure]] = {MAPS: [], BOXES: [], RISKS: []}
-    for made in _map(_render, jobs):
+    for made in drawn:
         for fig in made:
             out[fig.section].append(fig)
     return [fig for section in out.values() for fig in section]
@@ -241,27 +250,45 @@ def _load_world(path: Path | None) -> tuple[Any, str]:
         return None, f" (world not drawn: {exc})"
 
 
-def _map(fn: Any, jobs: list[Any]) -> list[list[Figure]]:
-    """``fn`` over ``jobs`` in order, on every core where processes can be forked: the
-    figures are most of a report's time, and each is drawn from its own rows and traces,
-    so they are drawn side by side."""
-    import multiprocessing as mp
-    import os
+class _Drawing:
+    """``fn`` over ``jobs``, started on entry on every core where processes can be forked
+    (each figure is drawn from its own rows and traces), in this process otherwise;
+    :meth:`results` gives them in the jobs' order. Leaving the block stops the workers,
+    also on an error."""
 
-    workers = min(len(jobs), os.cpu_count() or 1)
-    if workers < 2 or "fork" not in mp.get_all_start_methods():
-        return [fn(j) for j in jobs]
-    from concurrent.futures import ProcessPoolExecutor
+    def __init__(self, fn: Any, jobs: list[Any]):
+        import multiprocessing as mp
+        import os
 
-    # the largest jobs (a configuration's map and risk plots) first, so no core idles at
-    # the end; results are put back in the jobs' order
-    order = sorted(range(len(jobs)), key=lambda k: not isinstance(jobs[k], _Config))
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-        done = list(pool.map(fn, [jobs[k] for k in order], chunksize=1))
-    out: list[list[Figure]] = [[] for _ in jobs]
-    for k, made in zip(order, done, strict=True):
-        out[k] = made
-    return out
+        self._fn, self._jobs = fn, jobs
+        self._pool: Any = None
+        self._futures: dict[int, Any] = {}
+        workers = min(len(jobs), os.cpu_count() or 1)
+        if workers >= 2 and "fork" in mp.get_all_start_methods():
+            from concurrent.futures import ProcessPoolExecutor
+
+            # matplotlib imported once here, not once per worker
+            figures._plt()
+            self._pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+
+    def __enter__(self) -> _Drawing:
+        if self._pool is not None:
+            # the largest jobs (a configuration's map and risk plots) first, so no core
+            # idles at the end
+            order = sorted(
+                range(len(self._jobs)), key=lambda k: not isinstance(self._jobs[k], _Config)
+            )
+            self._futures = {k: self._pool.submit(self._fn, self._jobs[k]) for k in order}
+        return self
+
+    def results(self) -> list[list[Figure]]:
+        if self._pool is None:
+            return [self._fn(j) for j in self._jobs]
+        return [self._futures[k].result() for k in range(len(self._jobs))]
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _remove_stale(img: Path, keep: set[Path]) -> None:

@@ -28,6 +28,9 @@ FONT: dict[str, Any] = {
     "figure.titlesize": 11,
 }
 DPI = 110
+#: at most this many intervals between the value ticks of a panel: a panel reads as well
+#: with five, and ticks and their labels are most of the time a figure takes to draw
+YTICKS = 5
 
 
 def _plt() -> Any:
@@ -42,6 +45,9 @@ def _plt() -> Any:
     rc["svg.fonttype"] = "none"
     # fixed element ids: the same study gives the same SVG
     rc["svg.hashsalt"] = "desmrta"
+    # titles at a fixed height: an automatic one measures every panel's tick labels to
+    # dodge a top axis these figures never have (a tenth of a report's drawing time)
+    rc["axes.titley"] = 1.0
     return plt
 
 
@@ -89,6 +95,7 @@ def boxplots(
                 offsets = np.linspace(-0.12, 0.12, len(vals)) if len(vals) > 1 else [0.0]
                 ax.scatter(k + 1 + np.asarray(offsets), vals, s=14, color="black", zorder=3)
         ax.set_title(_wrap(labels[m]))
+        ax.locator_params(axis="y", nbins=YTICKS)
     fig.suptitle(f"{title}: {len(rows)} runs")
     # fixed margins (inches), room for two-line panel titles: tight_layout's extra pass
     # cost as much as drawing the figure
@@ -265,16 +272,19 @@ def map_figure(
             b = world.bounds
             top.set_xlim(b[0] - 0.3, b[2] + 0.3)
             top.set_ylim(b[1] - 0.3, b[3] + 0.3)
-        for stretches in paths(trace, "humans").values():
-            for s in stretches:
-                top.plot(s[:, 0], s[:, 1], color="0.45", lw=0.8, zorder=8)
+        # one artist for all the people and one per robot, its stretches joined by NaN
+        # breaks: an artist per stretch was most of a crowded map's drawing time
+        walked = [s for stretches in paths(trace, "humans").values() for s in stretches]
+        if walked:
+            top.plot(*_joined(walked).T, color="0.45", lw=0.8, zorder=8)
         robot_ids = [r["id"] for r in record.get("robots", [])]
         for pid, stretches in paths(trace, "robots").items():
             c = colours(robot_ids.index(pid) % 10 if pid in robot_ids else 9)
-            for s in stretches:
-                top.plot(s[:, 0], s[:, 1], color=c, lw=1.8, zorder=9, label=pid)
-                top.plot(*s[0], "o", color=c, ms=5, zorder=10)
-                top.plot(*s[-1], "s", color=c, ms=5, zorder=10)
+            top.plot(*_joined(stretches).T, color=c, lw=1.8, zorder=9, label=pid)
+            starts = np.array([s[0] for s in stretches])
+            ends = np.array([s[-1] for s in stretches])
+            top.plot(starts[:, 0], starts[:, 1], "o", ls="", color=c, ms=5, zorder=10)
+            top.plot(ends[:, 0], ends[:, 1], "s", ls="", color=c, ms=5, zorder=10)
         handles, names = top.get_legend_handles_labels()
         legend.update(zip(names, handles, strict=True))
         top.set_aspect("equal")
@@ -291,6 +301,18 @@ def map_figure(
     inches(fig, fig_w, fig_h, left=0.75, right=0.15, top=0.7, bottom=0.55, gap_h=0.9,
            gap_v=gap)  # fmt: skip
     return save(fig, png)
+
+
+def _joined(stretches: Sequence[np.ndarray]) -> np.ndarray:
+    """Polylines (K, 2) as one (ΣK + n − 1, 2) array with a NaN row between them, which
+    matplotlib draws as separate lines in one artist."""
+    gap = np.full((1, 2), np.nan)
+    parts: list[np.ndarray] = []
+    for s in stretches:
+        if parts:
+            parts.append(gap)
+        parts.append(np.asarray(s, dtype=float).reshape(-1, 2))
+    return np.concatenate(parts) if parts else np.zeros((0, 2))
 
 
 def risk_plot(title: str, trace: Sequence[Mapping[str, Any]], png: Path) -> list[Path]:
@@ -322,6 +344,7 @@ def risk_plot(title: str, trace: Sequence[Mapping[str, Any]], png: Path) -> list
         for t in rebids:
             ax.axvline(t, color="red", lw=0.6, ls=":")
         ax.set_ylabel(f"{rid} risk γ")
+        ax.locator_params(axis="y", nbins=YTICKS)
     handles = [plt.Line2D([], [], color=colours(k % 10), lw=1.6) for k in range(len(tasks))]
     fig.legend(handles, tasks, loc="upper right", ncols=min(len(tasks), 6))
     axes[-1, 0].set_xlabel("time [s]  (thin: raw, thick: filtered, red: rebid)")
