@@ -1,0 +1,231 @@
+"""Write ``fleet-8.toml`` and ``fleet-32.toml``: hospital fleets among a crowd.
+
+The question a hospital asks of a fleet is "how many robots for this floor at this crowd
+level?", so these scenarios are the delivery round (``delivery.toml``) scaled up: 8 or 32
+robots, 200 people walking the corridors and rooms, 64 deliveries, 10 simulated minutes.
+Everything is drawn here, once, from a fixed seed and written out, so a scenario file is
+the whole scenario (nothing is drawn when it is loaded) and reviewing it is reading it:
+
+- **robots** start at the four docks of the service corridor and at places along the
+  corridors (a navigable cell with 0.3 m to spare beyond the robot's inflation), at least
+  2 m from each other and from every place a person starts;
+- **tasks**: 16 known at the start, 48 called in over the first 8 minutes (``release_s``),
+  the rooms deliveries go to (the ``task`` spots but the lifts and the entrance) taken in
+  turn, each up to 1.5 m from the room's spot and 0.5 m from every other delivery (a
+  small room is skipped once it is full);
+- **people** walk the navigation graph (``routing = "graph"``): three in four go back and
+  forth (``A``) between three of the floor's places, the others walk once (``W``) to a
+  place off the robots' ways (the lifts, the entrance, the north corridor ends), each to
+  their own point near it, so nobody stands for good where robots deliver.
+
+Run it from anywhere: ``python worlds/aws-hospital/make_fleet.py [OUT_DIR]`` (default: this
+folder). It loads each file it wrote with desmrta's own checks (``desmrta validate``'s) and
+exits 1 if one fails.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SEED = 2026
+PEOPLE = 200
+TASKS = 64
+KNOWN = 16  # deliveries known at the start; the rest are called in
+CALL_IN_S = (30.0, 480.0)
+TIME_LIMIT_S = 600.0
+#: people who walk once end near one of these: places no delivery needs to pass
+QUIET = ["entrance", "lift_w", "lift_e", "c_corr_nw", "c_corr_ne"]
+DOCKS = ["dock1", "dock2", "dock3", "dock4"]
+
+
+def _spots() -> dict[str, tuple[tuple[float, float], str]]:
+    import tomllib
+
+    raw = tomllib.loads((HERE / "spots.toml").read_text(encoding="utf-8"))["spots"]
+    return {
+        name: ((float(s["xy"][0]), float(s["xy"][1])), str(s["role"])) for name, s in raw.items()
+    }
+
+
+def _world():  # type: ignore[no-untyped-def]
+    from desmrta.plugins import default_registries
+    from desmrta.scenario import load_world
+
+    return load_world(HERE, default_registries(), file=None, field="world")
+
+
+def _connected(names: list[str]) -> set[str]:
+    """Those of ``names`` in the part of the navigation graph people walk that holds the
+    most of them (a room whose spot sits close to a wall joins no leg)."""
+    import networkx as nx
+
+    from desmrta.navgraph import build_graph
+
+    graph = build_graph(_world())
+    return max((set(names) & part for part in nx.connected_components(graph)), key=len)
+
+
+def _free_points(spare_m: float) -> np.ndarray:
+    """Centres (K, 2) of the navigable cells with ``spare_m`` beyond the inflation, in the
+    largest connected free region (the floor; small islands are furniture gaps)."""
+    from scipy import ndimage
+
+    from desmrta.grid import rasterise
+
+    grid = rasterise(_world(), 0.05, 0.375)
+    labels, count = ndimage.label(grid.navigable)
+    sizes = ndimage.sum(grid.navigable, labels, range(1, count + 1))
+    main = labels == (int(np.argmax(sizes)) + 1)
+    rows, cols = np.nonzero(main & (grid.spare_m >= spare_m))
+    res = grid.resolution_m
+    return np.column_stack(
+        (grid.origin[0] + (cols + 0.5) * res, grid.origin[1] + (rows + 0.5) * res)
+    )
+
+
+def _near(
+    free: np.ndarray,
+    xy: tuple[float, float],
+    radius: float,
+    rng: np.random.Generator,
+    avoid: list[list[float]] | None = None,
+) -> list[float]:
+    """A free point within ``radius`` of ``xy`` (drawn) and 0.5 m from every point of
+    ``avoid``, as [x, y] rounded to the cm; [] if there is none."""
+    ok = np.hypot(free[:, 0] - xy[0], free[:, 1] - xy[1]) <= radius
+    for a in avoid or []:
+        ok &= np.hypot(free[:, 0] - a[0], free[:, 1] - a[1]) >= 0.5
+    pool = np.nonzero(ok)[0]
+    if not len(pool):
+        return []
+    p = free[int(rng.choice(pool))]
+    return [round(float(p[0]), 2), round(float(p[1]), 2)]
+
+
+def scenario(robots: int, rng: np.random.Generator) -> str:
+    spots = _spots()
+    free = _free_points(0.3)
+    rooms = [n for n, (_, role) in spots.items() if role == "task" and n not in QUIET]
+    walkable = _connected([n for n, (_, role) in spots.items() if role in ("task", "waypoint")])
+    places = sorted(walkable)
+
+    # people first: the robots keep clear of where they start
+    humans: list[list[str]] = []
+    starts: list[tuple[float, float]] = []
+    for h in range(PEOPLE):
+        lines = [f'id = "human{h + 1}"', 'routing = "graph"', "speed_mps = [0.6, 1.3]"]
+        if h % 4 != 3:
+            route = list(rng.choice(places, size=3, replace=False))
+            lines += [
+                'dynamics = "A"',
+                "route = [" + ", ".join(f'"{p}"' for p in route) + "]",
+                "pauses_s = [5.0, 5.0, 5.0]",
+                'start_delay_s = { kind = "uniform", low = 0.0, high = 20.0 }',
+            ]
+        else:
+            first = str(rng.choice([p for p in places if p not in QUIET]))
+            end = _near(free, spots[str(rng.choice(QUIET))][0], 1.5, rng)
+            assert end, "the quiet places are halls"
+            route = [first]
+            lines += [
+                'dynamics = "W"',
+                f'route = ["{first}", [{end[0]}, {end[1]}]]',
+                'start_delay_s = { kind = "uniform", low = 0.0, high = 400.0 }',
+            ]
+        starts.append(spots[route[0]][0])
+        humans.append(lines)
+
+    taken = np.array(starts)
+    robot_at: list[str] = []
+    chosen: list[tuple[float, float]] = []
+    for dock in DOCKS[:robots]:
+        robot_at.append(f'"{dock}"')
+        chosen.append(spots[dock][0])
+    order = rng.permutation(len(free))
+    for k in order:
+        if len(robot_at) >= robots:
+            break
+        p = (float(free[k, 0]), float(free[k, 1]))
+        others = np.vstack([taken, np.array(chosen)])
+        if np.min(np.hypot(others[:, 0] - p[0], others[:, 1] - p[1])) < 2.0:
+            continue
+        chosen.append(p)
+        robot_at.append(f"[{round(p[0], 2)}, {round(p[1], 2)}]")
+
+    out = [
+        f"# Written by make_fleet.py (seed {SEED}): do not edit by hand; change the script",
+        "# and run it again. What is drawn and why: the script's docstring.",
+        f'name = "aws-hospital fleet-{robots}"',
+        'world = "."',
+        'strategy = "arbr"',
+        'perception = "conic"',
+        f"time_limit_s = {TIME_LIMIT_S}",
+        "",
+    ]
+    for i, at in enumerate(robot_at):
+        out += ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
+    calls = np.sort(rng.uniform(*CALL_IN_S, size=TASKS - KNOWN))
+    # the rooms in turn, in a drawn order; a room with no place left is skipped (a small
+    # theatre holds two or three deliveries)
+    turn = [rooms[k] for k in rng.permutation(len(rooms))]
+    used: list[list[float]] = []
+    k = 0
+    for j in range(TASKS):
+        for _ in range(len(turn)):
+            room = turn[k % len(turn)]
+            k += 1
+            xy = _near(free, spots[room][0], 1.5, rng, avoid=used)
+            if xy:
+                break
+        else:
+            raise SystemExit("no room has a free place left for a delivery")
+        used.append(xy)
+        out += ["[[tasks]]", f'id = "task{j + 1}"', f"location = [{xy[0]}, {xy[1]}]"]
+        if j >= KNOWN:
+            out.append(f"release_s = {round(float(calls[j - KNOWN]), 1)}")
+        out.append("")
+    for lines in humans:
+        out += ["[[humans]]", *lines, ""]
+    return "\n".join(out)
+
+
+def main(argv: list[str]) -> int:
+    from desmrta.api import prepare
+    from desmrta.errors import UserError
+
+    out = Path(argv[0]) if argv else HERE
+    failed = 0
+    for robots in (8, 32):
+        path = out / f"fleet-{robots}.toml"
+        path.write_text(scenario(robots, np.random.default_rng([SEED, robots])), encoding="utf-8")
+        # checked where it will live: its world is "." (this folder)
+        check = path if out == HERE else _beside(path)
+        try:
+            prepare(check)
+        except UserError as exc:
+            print(f"{path.name}: {exc}", file=sys.stderr)
+            failed += 1
+        else:
+            print(f"wrote {path}")
+        finally:
+            if check != path:
+                check.unlink()
+    return 1 if failed else 0
+
+
+def _beside(path: Path) -> Path:
+    """A copy of ``path`` next to the world, for checking a file written elsewhere."""
+    import tempfile
+
+    fd, name = tempfile.mkstemp(suffix=".toml", prefix=".check-", dir=HERE)
+    with open(fd, "w", encoding="utf-8") as f:
+        f.write(path.read_text(encoding="utf-8"))
+    return Path(name)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
