@@ -38,12 +38,12 @@ sys.path.insert(0, root)
 from pathlib import Path
 import shapely
 from desmrta.api import run_scenario
-from desmrta.fields import compute_field
-from desmrta.grid import rasterise
-from desmrta.risk import path_risks
-from desmrta.spec import TrackingSpec
-from desmrta.tracking import Tracker
-from desmrta.world import World
+from desmrta.maps.fields import compute_field
+from desmrta.maps.grid import rasterise
+from desmrta.coordination.risk import path_risks
+from desmrta.spec.model import TrackingSpec
+from desmrta.people.tracking import Tracker
+from desmrta.spec.world import World
 
 rng = np.random.default_rng(0)
 paths = [rng.uniform(0, 40, (160, 2)) for _ in range(5)]

@@ -180,7 +180,7 @@ def reallocation(trace: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
 
 def convergence(trace: Sequence[Mapping[str, Any]], heal: float) -> float:
     """How long after the heal two robots still pursued one task (0: none did)."""
-    from desmrta.fuzz import pursuits
+    from desmrta.study.fuzz import pursuits
 
     spans: dict[str, list[tuple[str, float, float]]] = defaultdict(list)
     for rid, task, a, b in pursuits(trace):
@@ -388,7 +388,7 @@ def partition_sweep(
 ) -> list[str]:
     import matplotlib.pyplot as plt
 
-    from desmrta.fuzz import late_conflicts, unexcused_duplicates
+    from desmrta.study.fuzz import late_conflicts, unexcused_duplicates
 
     out = [
         "| scenario | cut | strategy | runs | completed | runs with a unique-owner violation "

@@ -44,7 +44,7 @@ def timeit(fn: Callable[[], Any], *, repeat: int, warmup: int = 1) -> float:
 
 
 def bench_risk(quick: bool) -> dict[str, Any]:
-    from desmrta.risk import gaussian_overlap, path_risks
+    from desmrta.coordination.risk import gaussian_overlap, path_risks
 
     rng = np.random.default_rng(0)
     n_tasks, n_wp, n_h = 5, 160, 12
@@ -91,8 +91,8 @@ def bench_risk(quick: bool) -> dict[str, Any]:
 def bench_tracking(quick: bool) -> dict[str, Any]:
     from filterpy.kalman import KalmanFilter
 
-    from desmrta.spec import TrackingSpec
-    from desmrta.tracking import Tracker, process_noise, transition
+    from desmrta.people.tracking import Tracker, process_noise, transition
+    from desmrta.spec.model import TrackingSpec
 
     n = 12
     spec = TrackingSpec()
@@ -137,9 +137,9 @@ def bench_tracking(quick: bool) -> dict[str, Any]:
 def bench_fmm(quick: bool) -> dict[str, Any]:
     import shapely
 
-    from desmrta.fields import FieldCache, compute_field
-    from desmrta.grid import rasterise
-    from desmrta.world import World
+    from desmrta.maps.fields import FieldCache, compute_field
+    from desmrta.maps.grid import rasterise
+    from desmrta.spec.world import World
 
     box = shapely.box(0, 0, 40, 20)
     world = World("bench", Path("."), box, box.boundary, content_hash="bench")

@@ -34,9 +34,9 @@ def places(world_dir: Path, n: int, rng: np.random.Generator) -> list[tuple[floa
     """``n`` random points where a robot fits, all in the largest connected free region."""
     from scipy import ndimage
 
-    from desmrta.grid import rasterise
+    from desmrta.maps.grid import rasterise
     from desmrta.plugins import default_registries
-    from desmrta.scenario import load_world
+    from desmrta.scenario.load import load_world
 
     world = load_world(world_dir, default_registries(), file=None, field="--world")
     grid = rasterise(world, 0.05, 0.375)

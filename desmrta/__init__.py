@@ -9,7 +9,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from desmrta.comms import Message
+from desmrta.coordination.market import Evaluation, Market
+from desmrta.coordination.strategy import MarketStrategy
 from desmrta.errors import PluginError, SpecError, UnknownNameError, UserError
 from desmrta.hookspecs import hookimpl
 from desmrta.interfaces import (
@@ -36,14 +37,13 @@ from desmrta.interfaces import (
     Trajectory,
     WorldLoader,
 )
-from desmrta.market import Evaluation, Market
+from desmrta.people.social import costmap_values, proxemic_costmap
 from desmrta.plugins import build_registries, default_registries
 from desmrta.registry import Entry, Provider, Registry
-from desmrta.schema import spec_field
-from desmrta.social import costmap_values, proxemic_costmap
-from desmrta.spec import Distribution, NavigationSpec
-from desmrta.strategy import MarketStrategy
-from desmrta.world import Spot, World
+from desmrta.sim.comms import Message
+from desmrta.spec.model import Distribution, NavigationSpec
+from desmrta.spec.schema import spec_field
+from desmrta.spec.world import Spot, World
 
 __all__ = [
     "Agent",

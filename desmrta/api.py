@@ -7,13 +7,13 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from desmrta.context import build_context
 from desmrta.errors import UserError
-from desmrta.kernel import RunOutcome, simulate
 from desmrta.outputs import write_atomic
-from desmrta.overrides import apply_overrides
 from desmrta.plugins import Registries, default_registries
-from desmrta.scenario import Scenario, load_scenario, read_toml
+from desmrta.scenario.load import Scenario, load_scenario, read_toml
+from desmrta.sim.context import build_context
+from desmrta.sim.kernel import RunOutcome, simulate
+from desmrta.spec.overrides import apply_overrides
 
 
 def prepare(

@@ -15,13 +15,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 if TYPE_CHECKING:
-    from desmrta.comms import Message
+    from desmrta.people.tracking import Tracker
     from desmrta.rng import Streams
-    from desmrta.spec import HumanSpec, MarketSpec, NavigationSpec
-    from desmrta.tracking import Tracker
+    from desmrta.sim.comms import Message
+    from desmrta.spec.model import HumanSpec, MarketSpec, NavigationSpec
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -48,7 +48,7 @@ class Factory(Protocol):
 
 
 class WorldLoader(Protocol):
-    """Reads a map file or folder into a :class:`~desmrta.world.World`."""
+    """Reads a map file or folder into a :class:`~desmrta.spec.world.World`."""
 
     def can_load(self, path: Path) -> bool:
         """Whether this loader understands ``path`` (by suffix or content)."""
@@ -201,7 +201,7 @@ class Agent(Protocol):
     Its own pose and tasks, FMM distances and paths, what its tracker estimates of the
     people it perceived, messages to teammates and timers. Ground truth about people or
     other robots is not reachable from here. The kernel's implementation is
-    ``desmrta.agent.RobotAgent``; strategies are typed against this protocol.
+    ``desmrta.sim.agent.RobotAgent``; strategies are typed against this protocol.
 
     Tasks are a read-only view: :meth:`tasks` maps every released task id to its location
     (done ones included), :meth:`open_tasks` lists those this robot does not know to be

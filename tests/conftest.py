@@ -11,7 +11,7 @@ import simpy
 from hypothesis import settings
 from shapely.geometry import box
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 # In CI (the CI variable set) every property test draws the same examples on every run and
 # keeps no example database: a failure there is reproducible from the log alone.

@@ -265,8 +265,8 @@ def test_a_standing_persons_track_is_rarely_moving() -> None:
     """Eq. 4's static condition must survive tracker noise: the raw speed of a standing
     person's track exceeds Σ = 0.05 m/s most of the time, the motion test (χ², 99 %) says
     'moving' in about 1 % of the steps."""
-    from desmrta.spec import TrackingSpec
-    from desmrta.tracking import Tracker
+    from desmrta.people.tracking import Tracker
+    from desmrta.spec.model import TrackingSpec
 
     rng = np.random.default_rng(7)
     tr = Tracker(TrackingSpec())

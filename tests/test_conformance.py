@@ -16,10 +16,10 @@ import pytest
 from desmrta import hookimpl
 from desmrta.errors import UserError
 from desmrta.interfaces import MetricInfo, Trajectory
+from desmrta.people.recorded import export_csv, read_eth_ucy
 from desmrta.plugins import HOOKS, build_registries, default_registries
-from desmrta.recorded import export_csv, read_eth_ucy
 from desmrta.registry import Entry, Registry
-from desmrta.schema import spec_field
+from desmrta.spec.schema import spec_field
 from desmrta.testing import (
     CHECKS,
     ConformanceError,

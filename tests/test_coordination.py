@@ -18,8 +18,8 @@ import pytest
 from desmrta_builtins.perception import ConicParams, ConicPerception, GlobalPerceiver
 
 from desmrta.api import run_scenario
-from desmrta.kernel import RunOutcome
-from desmrta.world import World
+from desmrta.sim.kernel import RunOutcome
+from desmrta.spec.world import World
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"
 R1 = "arena-r1/r-i.toml"

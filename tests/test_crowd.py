@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from desmrta.crowd import Crowd
 from desmrta.interfaces import Trajectory
+from desmrta.people.crowd import Crowd
 
 
 def _traj(pid: str, t: list[float], xy: list[list[float]], **kw: float) -> Trajectory:

@@ -13,11 +13,11 @@ from typing import Any, cast
 import pytest
 from desmrta_builtins.strategies.greedy import Greedy
 
-from desmrta.agent import RobotAgent
 from desmrta.api import run_scenario
-from desmrta.comms import Message
-from desmrta.fuzz import late_conflicts, pursuits
-from desmrta.kernel import RunOutcome
+from desmrta.sim.agent import RobotAgent
+from desmrta.sim.comms import Message
+from desmrta.sim.kernel import RunOutcome
+from desmrta.study.fuzz import late_conflicts, pursuits
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"
 R2 = WORLDS / "arena-r2" / "r-ii.toml"
@@ -228,7 +228,7 @@ def test_an_owner_conflict_is_a_pair_timed_from_goal_changes() -> None:
 
     import simpy
 
-    from desmrta.invariants import Monitor, _check_owners, watch
+    from desmrta.sim.invariants import Monitor, _check_owners, watch
 
     events: list[dict[str, Any]] = []
     trace = SimpleNamespace(event=lambda t, kind, **kw: events.append({"t": t, **kw}))

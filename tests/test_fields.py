@@ -15,7 +15,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from desmrta.fields import (
+from desmrta.maps.fields import (
     DistanceField,
     FieldCache,
     Trails,
@@ -23,8 +23,8 @@ from desmrta.fields import (
     descend,
     resample,
 )
-from desmrta.grid import OccupancyGrid, rasterise
-from desmrta.world import World
+from desmrta.maps.grid import OccupancyGrid, rasterise
+from desmrta.spec.world import World
 
 RES_M = 0.05
 ROBOT_RADIUS_M = 0.325

@@ -1,4 +1,4 @@
-"""Randomised fault schedules: every strategy keeps the invariants (``desmrta.fuzz``).
+"""Randomised fault schedules: every strategy keeps the invariants (``desmrta.study.fuzz``).
 
 Hypothesis draws schedules of message loss, latency (with jitter and reordering), robot
 failures (announced or silent, never the whole team), partitions that heal, slow-downs and
@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
 from desmrta.cli.main import cli
-from desmrta.fuzz import (
+from desmrta.study.fuzz import (
     RngSource,
     Schedule,
     Target,
@@ -57,7 +57,7 @@ def _target(path: Path) -> Target:
 
 
 class DrawSource:
-    """A :class:`desmrta.fuzz.Source` over hypothesis' ``draw``, so failures shrink."""
+    """A :class:`desmrta.study.fuzz.Source` over hypothesis' ``draw``, so failures shrink."""
 
     def __init__(self, draw: Callable[[st.SearchStrategy[Any]], Any]):
         self.draw = draw

@@ -15,11 +15,11 @@ import pytest
 from desmrta_builtins.humans import ScriptedHumans, draw, route_knots
 from shapely.geometry import box
 
-from desmrta.crowd import Crowd
 from desmrta.interfaces import HumanContext, ResolvedHuman, Trajectory
+from desmrta.people.crowd import Crowd
 from desmrta.rng import Streams
-from desmrta.spec import Distribution, HumanSpec
-from desmrta.world import World
+from desmrta.spec.model import Distribution, HumanSpec
+from desmrta.spec.world import World
 
 XY = tuple[float, float]
 ROUTE: tuple[XY, ...] = ((0.0, 0.0), (3.0, 0.0), (3.0, 4.0))  # legs of 3 m and 4 m

@@ -14,8 +14,8 @@ from shapely.geometry import LineString, Point
 
 from desmrta.api import prepare, run_scenario
 from desmrta.cli.main import cli
-from desmrta.context import RunContext, build_context
-from desmrta.world import World
+from desmrta.sim.context import RunContext, build_context
+from desmrta.spec.world import World
 
 IPOL = Path(__file__).resolve().parents[1] / "worlds" / "ipol"
 SCENARIOS = ["w-2-2-1", "s-2-1-1", "w-2-12-1", "a-3-1-5"]

@@ -1,6 +1,6 @@
 """The Hoplites market without SimPy: passive and active coordination, by hand-carried messages.
 
-Each robot is a :class:`FakeAgent` (the slice of :class:`~desmrta.agent.RobotAgent` the market
+Each robot is a :class:`FakeAgent` (the slice of :class:`~desmrta.sim.agent.RobotAgent` the market
 uses) on a straight-line plane; a :class:`Team` records what they send and when they ask to be
 called back, and the tests deliver, drop or delay those messages and advance time by hand.
 """
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from desmrta_builtins.social_cost import IsotropicShape
 
-from desmrta.agent import RobotAgent
-from desmrta.comms import Message
-from desmrta.market import Market
-from desmrta.spec import MarketSpec, TrackingSpec
-from desmrta.tracking import Tracker
+from desmrta.coordination.market import Market
+from desmrta.people.tracking import Tracker
+from desmrta.sim.agent import RobotAgent
+from desmrta.sim.comms import Message
+from desmrta.spec.model import MarketSpec, TrackingSpec
 
 XY = tuple[float, float]
 
@@ -895,7 +895,7 @@ def test_a_tracked_person_on_the_path_raises_the_cost_by_its_risk() -> None:
 def test_a_claim_is_stamped_when_the_task_becomes_locked() -> None:
     """A task queued behind the active one is not claimed: it is contested by cost. Its
     claim starts when the robot starts driving to it (or buys it under contract)."""
-    from desmrta.market import Market
+    from desmrta.coordination.market import Market
 
     m = Market("r1")
     m.plan, m.advertised = ["t0", "t1"], {"t0": 2.0, "t1": 6.0}
@@ -916,7 +916,7 @@ def test_a_task_bought_into_a_full_plan_stays_in_it() -> None:
     seller has just dropped (nobody would hold it)."""
     from dataclasses import replace
 
-    from desmrta.market import _Buying
+    from desmrta.coordination.market import _Buying
 
     team = Team({"t0": (1.0, 0.0), "t1": (9.0, 0.0)}, spec=replace(MarketSpec(), max_plan_length=1))
     team.add("r1", (10.0, 0.0))

@@ -12,7 +12,7 @@ from desmrta_builtins.metrics import PaperMetrics
 from desmrta_builtins.social_cost import ElongatedShape, IsotropicShape
 
 from desmrta.interfaces import MetricInputs, SocialCostShape
-from desmrta.social import costmap_values
+from desmrta.people.social import costmap_values
 
 A = 77.0
 SIGMA = 0.5

@@ -1,4 +1,4 @@
-"""desmrta.navgraph, and ``routing = "graph"`` routes in scenario files."""
+"""desmrta.maps.navgraph, and ``routing = "graph"`` routes in scenario files."""
 
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
-from desmrta import navgraph
 from desmrta.cli.main import cli
 from desmrta.errors import UserError
+from desmrta.maps import navgraph
 from desmrta.plugins import default_registries
 from desmrta.rng import Streams
-from desmrta.scenario import Scenario, load_scenario
-from desmrta.world import Spot, World
+from desmrta.scenario.load import Scenario, load_scenario
+from desmrta.spec.world import Spot, World
 
 ROOT = Path(__file__).resolve().parents[1]
 IPOL = ROOT / "worlds" / "ipol"

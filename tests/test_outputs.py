@@ -93,7 +93,7 @@ def test_world_show_png_onto_a_folder_is_a_user_error(tmp_path: Path) -> None:
 
 
 def test_an_exported_recording_follows_the_umask(umask: int, tmp_path: Path) -> None:
-    from desmrta.recorded import export_csv, read_eth_ucy
+    from desmrta.people.recorded import export_csv, read_eth_ucy
 
     eth = ROOT / "tests" / "data" / "eth-ucy" / "eth-excerpt.txt"
     export_csv(read_eth_ucy(eth), tmp_path / "eth.csv")

@@ -1,4 +1,4 @@
-"""desmrta.overrides: ``--set`` key paths, TOML values, bare words and malformed ones."""
+"""desmrta.spec.overrides: ``--set`` key paths, TOML values, bare words and malformed ones."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from desmrta.errors import UserError
-from desmrta.overrides import apply_overrides, override_key, parse_override
+from desmrta.spec.overrides import apply_overrides, override_key, parse_override
 
 FILE = "scenario.toml"
 

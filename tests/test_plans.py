@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from desmrta.plans import CostTable, best_plan, count_sequences
+from desmrta.coordination.plans import CostTable, best_plan, count_sequences
 
 
 def _table(

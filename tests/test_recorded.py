@@ -11,11 +11,10 @@ from click.testing import CliRunner
 
 from desmrta.api import prepare, run_scenario
 from desmrta.cli.main import cli
-from desmrta.context import build_context
-from desmrta.crowd import Crowd
 from desmrta.errors import UserError
 from desmrta.interfaces import Trajectory
-from desmrta.recorded import (
+from desmrta.people.crowd import Crowd
+from desmrta.people.recorded import (
     Placement,
     export_csv,
     place,
@@ -23,6 +22,7 @@ from desmrta.recorded import (
     read_eth_ucy,
     read_rosbag,
 )
+from desmrta.sim.context import build_context
 
 DATA = Path(__file__).resolve().parent / "data" / "eth-ucy"
 EXCERPT = DATA / "eth-excerpt.txt"

@@ -31,7 +31,7 @@ from desmrta.replay.timeline import (
     build_timeline,
     frame_times,
 )
-from desmrta.world import World
+from desmrta.spec.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 R1 = ROOT / "worlds" / "arena-r1" / "r-i.toml"

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.integrate import dblquad
 from scipy.stats import multivariate_normal
 
-from desmrta.risk import gaussian_overlap, path_risks
+from desmrta.coordination.risk import gaussian_overlap, path_risks
 
 Predict = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 #: the proxemic costmap's cutoff over its peak: a person impacts a path whose waypoint it
@@ -289,8 +289,8 @@ def test_a_path_without_waypoints_has_no_risk(where: str) -> None:
 def test_the_risk_from_covariance_entries_equals_the_risk_from_the_blocks() -> None:
     """The market passes the tracker's ``predict_blocks`` (the three entries of each 2 × 2
     covariance); the risk must be the one of the full blocks to the last bit."""
-    from desmrta.spec import TrackingSpec
-    from desmrta.tracking import Tracker
+    from desmrta.people.tracking import Tracker
+    from desmrta.spec.model import TrackingSpec
 
     rng = np.random.default_rng(11)
     ids = [f"h{i}" for i in range(9)]

@@ -11,7 +11,7 @@ import simpy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from desmrta.robot import Robot, motion_process
+from desmrta.sim.robot import Robot, motion_process
 
 SPEED = 0.5
 # 3 m along x, then 4 m along y: 7 m, 14 s at 0.5 m/s

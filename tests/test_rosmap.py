@@ -24,8 +24,8 @@ from shapely.geometry import box
 
 from desmrta.api import run_scenario
 from desmrta.cli.main import cli
-from desmrta.polygonise import cell_union, free_space_cells, map_geometry
-from desmrta.rosmap import load_map
+from desmrta.maps.polygonise import cell_union, free_space_cells, map_geometry
+from desmrta.maps.rosmap import load_map
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSPITAL = ROOT / "worlds" / "aws-hospital"

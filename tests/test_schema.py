@@ -1,4 +1,4 @@
-"""desmrta.schema: types, bounds, unions, unknown keys, and the field path in every error."""
+"""desmrta.spec.schema: types, bounds, unions, unknown keys, and the field path in every error."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from typing import Any, Literal
 import pytest
 
 from desmrta.errors import SpecError, UnknownNameError, UserError, describe
-from desmrta.schema import convert, field_docs, parse, spec_field
-from desmrta.spec import Distribution, HumanSpec, RobotSpec, ScenarioSpec
+from desmrta.spec.model import Distribution, HumanSpec, RobotSpec, ScenarioSpec
+from desmrta.spec.schema import convert, field_docs, parse, spec_field
 
 FILE = "scenario.toml"
 

@@ -1,4 +1,4 @@
-"""desmrta.spec: docs/scenarios.md documents every field, with its default, section by section."""
+"""desmrta.spec.model: docs/scenarios.md documents every field, with its default, by section."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from desmrta import spec
+from desmrta.spec import model as spec
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 

@@ -105,9 +105,9 @@ def test_every_public_name_is_importable_from_desmrta() -> None:
 
 #: the kernel numerics and readers that built-ins other than strategies still use directly
 STILL_INTERNAL = {
-    "plugins/desmrta_builtins/navigation.py": {"fields", "grid"},
-    "plugins/desmrta_builtins/rosmap.py": {"polygonise", "rosmap"},
-    "plugins/desmrta_builtins/recorded.py": {"recorded", "schema"},
+    "plugins/desmrta_builtins/navigation.py": {"maps"},
+    "plugins/desmrta_builtins/rosmap.py": {"maps"},
+    "plugins/desmrta_builtins/recorded.py": {"people", "spec"},
 }
 
 

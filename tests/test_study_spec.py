@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from desmrta.errors import SpecError
-from desmrta.overrides import apply_overrides
+from desmrta.spec.overrides import apply_overrides
 from desmrta.study.runner import run_study
 from desmrta.study.spec import load_study
 

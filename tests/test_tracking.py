@@ -10,8 +10,14 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
-from desmrta.spec import TrackingSpec
-from desmrta.tracking import FilterpyTracker, Tracker, make_tracker, process_noise, transition
+from desmrta.people.tracking import (
+    FilterpyTracker,
+    Tracker,
+    make_tracker,
+    process_noise,
+    transition,
+)
+from desmrta.spec.model import TrackingSpec
 
 SPEC = TrackingSpec(lost_timeout_s=3.0, noise_m=0.05, process_noise=0.5, initial_speed_std_mps=1.0)
 

@@ -13,9 +13,9 @@ from click.testing import CliRunner
 
 from desmrta.cli.main import cli
 from desmrta.interfaces import Trajectory
-from desmrta.prediction import evaluate, sampling_step, windows
-from desmrta.recorded import export_csv, read_eth_ucy
-from desmrta.spec import TrackingSpec
+from desmrta.people.prediction import evaluate, sampling_step, windows
+from desmrta.people.recorded import export_csv, read_eth_ucy
+from desmrta.spec.model import TrackingSpec
 
 EXCERPT = Path(__file__).resolve().parent / "data" / "eth-ucy" / "eth-excerpt.txt"
 STEP = 0.4

@@ -49,8 +49,8 @@ def fuzz(
     people crossing the robots' paths), run each under every strategy and check the
     invariants. Prints one line per failing run, with the `desmrta run` command that
     replays it; exits 1 if any failed."""
-    from desmrta import fuzz as fz
     from desmrta.cli.plugin_warnings import loaded_registries
+    from desmrta.study import fuzz as fz
 
     regs = loaded_registries()
     for name in strategies:

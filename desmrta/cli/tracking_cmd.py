@@ -7,9 +7,9 @@ from pathlib import Path
 
 import click
 
-from desmrta.prediction import evaluate as evaluate_tracks
-from desmrta.recorded import read_csv, read_eth_ucy
-from desmrta.spec import TrackingSpec
+from desmrta.people.prediction import evaluate as evaluate_tracks
+from desmrta.people.recorded import read_csv, read_eth_ucy
+from desmrta.spec.model import TrackingSpec
 
 
 @click.group()
@@ -37,7 +37,7 @@ def evaluate(
     """ADE/FDE [m] of the tracker's constant-velocity prediction over every window of
     OBSERVE + PREDICT consecutive samples of each person in FILE (sliding by one sample).
 
-    The tracker is desmrta's own (desmrta.tracking.Tracker) with the scenario defaults of
+    The tracker is desmrta's own (desmrta.people.tracking.Tracker) with the scenario defaults of
     [tracking]; the last-step constant velocity model is scored on the same windows.
     """
     if fmt is None:

@@ -8,7 +8,7 @@ import click
 
 from desmrta.api import dumps_record, prepare
 from desmrta.cli.plugin_warnings import loaded_registries
-from desmrta.context import build_context
+from desmrta.sim.context import build_context
 
 
 @click.command()

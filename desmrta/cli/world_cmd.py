@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from desmrta.plugins import default_registries
-from desmrta.scenario import load_world
+from desmrta.scenario.load import load_world
 
 
 @click.group()
@@ -23,7 +23,7 @@ def show(path: Path, png: Path | None, as_json: bool) -> None:
     """Describe the world at PATH (a folder or map file); optionally draw it."""
     w = load_world(path, default_registries(), file=None, field=str(path))
     if png is not None:
-        from desmrta.draw import draw_world
+        from desmrta.maps.draw import draw_world
 
         draw_world(w, png)
     b = w.bounds
@@ -109,7 +109,7 @@ def import_ros(
     force: bool,
 ) -> None:
     """Write a world folder from the ROS map_server map MAP_YAML (Nav2's rules)."""
-    from desmrta.rosimport import ImportOptions, import_ros_map
+    from desmrta.maps.rosimport import ImportOptions, import_ros_map
 
     regs = default_registries()
     options = ImportOptions(

@@ -17,8 +17,8 @@ import numpy as np
 from desmrta.errors import UserError
 from desmrta.plugins import Registries
 from desmrta.replay.record import RUN_JSON, RunFiles
-from desmrta.scenario import Scenario, load_scenario, load_world
-from desmrta.world import World
+from desmrta.scenario.load import Scenario, load_scenario, load_world
+from desmrta.spec.world import World
 
 XY = tuple[float, float]
 DEFAULT_FOV_DEG = 65.0

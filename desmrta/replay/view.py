@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 HEADER_PX = 44
 #: the header's two rows, from the top
@@ -123,7 +123,7 @@ def new_figure(layout: Layout, *, header: bool = True) -> Any:
 
 def map_axes(fig: Any, world: World, layout: Layout, *, header: bool = True) -> Any:
     """Axes filling the map area of ``fig`` exactly, in metres, with ``world`` drawn."""
-    from desmrta.draw import draw_map
+    from desmrta.maps.draw import draw_map
 
     bottom = FOOTER_PX / layout.height if header else 0.0
     top = layout.map_height / layout.height if header else 1.0

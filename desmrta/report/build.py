@@ -233,7 +233,7 @@ def _load_world(path: Path | None) -> tuple[Any, str]:
     if path is None:
         return None, " (world not drawn: the scenario file is gone)"
     from desmrta.plugins import default_registries
-    from desmrta.scenario import load_world
+    from desmrta.scenario.load import load_world
 
     try:
         return load_world(path, default_registries(), file=None, field="world"), ""

@@ -225,7 +225,7 @@ def map_figure(
     per robot, ○ start, □ end) and the people's walked paths (grey), and that run's task
     timeline under it. ``runs`` is (caption, record, trace) per code; ``world`` may be
     ``None`` (its file is gone), then the paths are drawn on white."""
-    from desmrta.draw import draw_map
+    from desmrta.maps.draw import draw_map
 
     plt = _plt()
     cols = min(len(runs), 2)

@@ -20,11 +20,11 @@ import numpy as np
 
 from desmrta import __version__
 from desmrta.api import prepare
-from desmrta.context import build_context
 from desmrta.errors import SpecError, UserError
 from desmrta.outputs import atomic_path
 from desmrta.plugins import default_registries, source_hash
-from desmrta.scenario import read_toml
+from desmrta.scenario.load import read_toml
+from desmrta.sim.context import build_context
 from desmrta.study.journal import (
     JOURNAL,
     MANIFEST,

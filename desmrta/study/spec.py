@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from desmrta.errors import SpecError, UserError
-from desmrta.scenario import read_toml
-from desmrta.schema import parse, spec_field
+from desmrta.scenario.load import read_toml
+from desmrta.spec.schema import parse, spec_field
 
 
 @dataclass(frozen=True)

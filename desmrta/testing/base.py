@@ -18,7 +18,7 @@ from desmrta.api import run_scenario
 from desmrta.errors import PluginError, UserError
 from desmrta.plugins import Registries, default_registries
 from desmrta.registry import Provider
-from desmrta.schema import parse
+from desmrta.spec.schema import parse
 
 #: the invariants of a run record and the value each must have for the run to be sound
 SOUND = {

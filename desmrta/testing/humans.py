@@ -14,7 +14,7 @@ from desmrta.errors import UserError
 from desmrta.interfaces import HumanContext, Trajectory
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
-from desmrta.scenario import Scenario
+from desmrta.scenario.load import Scenario
 from desmrta.testing.base import Subject, check_params, check_runs, with_plugin
 from desmrta.testing.tiny import scenario_file
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.interfaces import MetricInputs
-from desmrta.social import proxemic_costmap
+from desmrta.people.social import proxemic_costmap
 from desmrta.testing.base import Subject, check_params, is_real
 
 

@@ -12,10 +12,10 @@ import numpy as np
 import shapely
 
 from desmrta.plugins import Registries
-from desmrta.spec import NavigationSpec
+from desmrta.spec.model import NavigationSpec
+from desmrta.spec.world import World
 from desmrta.testing.base import Subject, check_params, check_runs, is_real, with_plugin
 from desmrta.testing.tiny import AROUND, NEAR, SEALED, START, scenario_file, tiny_world
-from desmrta.world import World
 
 
 def _check_navigator(s: Subject, nav: Any, spec: NavigationSpec, world: World) -> Any:

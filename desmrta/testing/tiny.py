@@ -19,7 +19,7 @@ from typing import Any
 
 import shapely
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 _FEATURES: list[tuple[str, str, str, Any, dict[str, Any]]] = [
     ("boundary", "room", "Polygon", [[[0, 0], [8, 0], [8, 5], [0, 5], [0, 0]]], {}),
@@ -67,7 +67,7 @@ def map_text() -> str:
 
 
 def tiny_world() -> World:
-    """The tiny world as a :class:`~desmrta.world.World`, built without a world loader."""
+    """The tiny world as a :class:`~desmrta.spec.world.World`, built without a world loader."""
     room = shapely.box(0.0, 0.0, 8.0, 5.0)
     walls = [
         shapely.LineString(coords).buffer(0.05, cap_style="flat", join_style="mitre")

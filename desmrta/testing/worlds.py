@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 from desmrta.errors import UserError
+from desmrta.spec.world import World
 from desmrta.testing.base import Subject
-from desmrta.world import World
 
 _SUFFIXES = ("", ".geojson", ".json", ".yaml", ".yml", ".toml", ".png", ".pgm", ".xml", ".txt")
 
@@ -97,7 +97,7 @@ def check_world_loader(
         worlds = [s.call(f"load({str(path)!r})", load, path) for _ in range(2)]
         for world in worlds:
             if not isinstance(world, World):
-                s.fail(f"load() returned {type(world).__name__}: expected desmrta.world.World")
+                s.fail(f"load() returned {type(world).__name__}: expected desmrta.spec.world.World")
             if world.free.is_empty or world.free.area <= 0:
                 s.fail(f"load({str(path)!r}) gave a world without free space")
             if not world.content_hash:

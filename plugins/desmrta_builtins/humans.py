@@ -10,7 +10,7 @@ Every person first stands at the route's start for a start delay drawn per run f
 person's own random stream (so adding a person never changes another's draw).
 
 A ``routing = "graph"`` route arrives here already expanded to every waypoint walked (and a
-random route already drawn, from stream ``route/<id>``): :mod:`desmrta.scenario` does both
+random route already drawn, from stream ``route/<id>``): :mod:`desmrta.scenario.load` does both
 when it loads the file, so every motion model gets coordinates and ``desmrta validate``
 checks the route a run will walk.
 """

@@ -22,8 +22,8 @@ from desmrta import (
     hookimpl,
     spec_field,
 )
-from desmrta.fields import DistanceField, FieldCache, Trails, descend, resample
-from desmrta.grid import OccupancyGrid, rasterise
+from desmrta.maps.fields import DistanceField, FieldCache, Trails, descend, resample
+from desmrta.maps.grid import OccupancyGrid, rasterise
 
 XY = tuple[float, float]
 

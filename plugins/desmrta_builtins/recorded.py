@@ -32,7 +32,7 @@ from desmrta import (
     Trajectory,
     hookimpl,
 )
-from desmrta.recorded import (
+from desmrta.people.recorded import (
     Placement,
     normalise_id,
     place,
@@ -40,7 +40,7 @@ from desmrta.recorded import (
     read_eth_ucy,
     read_rosbag,
 )
-from desmrta.schema import parse, spec_field
+from desmrta.spec.schema import parse, spec_field
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """World loader ``rosmap``: a ROS map_server map (YAML + PGM/PNG image), loaded directly.
 
-The occupancy grid follows Nav2's map_server rules (``desmrta.rosmap``); occupied and
-unknown cells are walls, the rest is free space (``desmrta.polygonise``, outlines simplified
+The occupancy grid follows Nav2's map_server rules (``desmrta.maps.rosmap``); occupied and
+unknown cells are walls, the rest is free space (``desmrta.maps.polygonise``, outlines simplified
 within half a cell). The map has no named spots: a scenario gives locations as ``[x, y]``,
 or imports the map into a world folder (``desmrta world import-ros``) to name places.
 """
@@ -11,8 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from desmrta import Registry, World, WorldLoader, hookimpl
-from desmrta.polygonise import world_from_map
-from desmrta.rosmap import load_map
+from desmrta.maps.polygonise import world_from_map
+from desmrta.maps.rosmap import load_map
 
 
 class RosMapLoader:

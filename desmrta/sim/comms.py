@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import simpy
 
-from desmrta.spec import CommsSpec, FaultsSpec, LatencySpec
+from desmrta.spec.model import CommsSpec, FaultsSpec, LatencySpec
 
 
 @dataclass(frozen=True)

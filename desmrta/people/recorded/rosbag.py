@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 from desmrta.errors import UnknownNameError, UserError
 from desmrta.interfaces import Trajectory
-from desmrta.recorded.table import SampleTable
+from desmrta.people.recorded.table import SampleTable
 
 SINGLE = {
     "geometry_msgs/msg/PoseStamped": lambda m: m.pose.position,

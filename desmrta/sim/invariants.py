@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING, Any
 import simpy
 
 if TYPE_CHECKING:
-    from desmrta.kernel import Run
-    from desmrta.spec import ScenarioSpec
+    from desmrta.sim.kernel import Run
+    from desmrta.spec.model import ScenarioSpec
 
 
 def latency_bound_s(spec: ScenarioSpec) -> float:

@@ -20,8 +20,8 @@ from shapely.geometry import box
 from shapely.geometry.base import BaseGeometry
 
 from desmrta.errors import UserError
-from desmrta.rosmap import OccupancyMap
-from desmrta.world import Spot, World
+from desmrta.maps.rosmap import OccupancyMap
+from desmrta.spec.world import Spot, World
 
 COORD_DECIMALS = 6  # metres are rounded to the micrometre, the same way everywhere
 

@@ -11,7 +11,7 @@ The oracle (:func:`check`) is the run record's ``invariants``, with three allowa
 no protocol can do without, each stated in the reproducer or in the trace:
 
 - *latency*: a conflict needs a message each way to resolve; the run's own invariant
-  allows for that (the grace grows with the latency bound, :func:`desmrta.invariants.grace_s`),
+  allows for that (the grace grows with the latency bound, :func:`desmrta.sim.invariants.grace_s`),
   and the partition check below uses the same grace;
 - *partitions*: a team cut in two for longer than the heartbeat time-out takes the other
   side for dead and re-claims its tasks, by design, so while cut off both sides may pursue
@@ -34,12 +34,12 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 
 from desmrta.api import prepare, run_scenario
-from desmrta.context import build_context
 from desmrta.errors import PluginError
-from desmrta.invariants import latency_bound_s
-from desmrta.kernel import RunOutcome
-from desmrta.scenario import read_toml
-from desmrta.spec import LatencySpec
+from desmrta.scenario.load import read_toml
+from desmrta.sim.context import build_context
+from desmrta.sim.invariants import latency_bound_s
+from desmrta.sim.kernel import RunOutcome
+from desmrta.spec.model import LatencySpec
 
 T = TypeVar("T")
 XY = tuple[float, float]
@@ -198,7 +198,7 @@ class Schedule:
 
     def grace_s(self, tgt: Target) -> float:
         """The grace the run's invariant applies: the scenario's, plus its allowance for the
-        schedule's latency (the same sum as :func:`desmrta.invariants.grace_s`)."""
+        schedule's latency (the same sum as :func:`desmrta.sim.invariants.grace_s`)."""
         bound = LatencySpec(**self.latency).bound_s() if self.latency else tgt.latency_s
         return tgt.grace_s + tgt.grace_per_latency * bound
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from desmrta.errors import UserError
 from desmrta.outputs import atomic_path
-from desmrta.world import World
+from desmrta.spec.world import World
 
 ROLE_COLOURS = {"dock": "tab:blue", "task": "tab:red", "waypoint": "tab:green"}
 WALL_COLOUR = "#444444"

@@ -24,7 +24,7 @@ from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import polylabel
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 XY = tuple[float, float]
 

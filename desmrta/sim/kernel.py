@@ -11,17 +11,17 @@ from typing import Any
 import numpy as np
 import simpy
 
-from desmrta.agent import RobotAgent, timer_process
-from desmrta.comms import MessageBus
-from desmrta.context import RunContext
 from desmrta.errors import InternalError, PluginError
-from desmrta.faults import failure_process, heartbeat_process, slowdown_process
 from desmrta.interfaces import Strategy
-from desmrta.invariants import Monitor, monitor_process, watch
-from desmrta.invariants import report as invariants_report
-from desmrta.mission import Mission, TaskState, Trace
-from desmrta.robot import Robot, motion_process
-from desmrta.tracking import make_tracker
+from desmrta.people.tracking import make_tracker
+from desmrta.sim.agent import RobotAgent, timer_process
+from desmrta.sim.comms import MessageBus
+from desmrta.sim.context import RunContext
+from desmrta.sim.faults import failure_process, heartbeat_process, slowdown_process
+from desmrta.sim.invariants import Monitor, monitor_process, watch
+from desmrta.sim.invariants import report as invariants_report
+from desmrta.sim.mission import Mission, TaskState, Trace
+from desmrta.sim.robot import Robot, motion_process
 
 #: how far from a task's location the end of a path may be (the navigator snaps goals to the
 #: nearest navigable cell centre, at most five cells away)
@@ -177,7 +177,7 @@ def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
     end = float(env.now)
     for robot in run.robots:
         robot.freeze(end)
-    from desmrta.results import assemble  # late: results imports metrics types
+    from desmrta.sim.results import assemble  # late: results imports metrics types
 
     return assemble(run, end, invariants_report(run, monitor, end))
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from desmrta.errors import UserError
 from desmrta.interfaces import Trajectory
 from desmrta.outputs import write_atomic
-from desmrta.recorded.table import SampleTable
+from desmrta.people.recorded.table import SampleTable
 
 CSV_COLUMNS = ("t", "id", "x", "y")
 

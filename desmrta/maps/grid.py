@@ -11,7 +11,7 @@ import shapely
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from desmrta.world import World
+from desmrta.spec.world import World
 
 
 @dataclass(frozen=True, eq=False)

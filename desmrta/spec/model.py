@@ -1,6 +1,6 @@
 """The scenario spec: frozen dataclasses that mirror a scenario TOML file, field by field.
 
-Defaults are SPEC.md's (the paper's where it gives one). :mod:`desmrta.scenario` reads a
+Defaults are SPEC.md's (the paper's where it gives one). :mod:`desmrta.scenario.load` reads a
 file into these, then checks them against the world.
 """
 
@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from desmrta.schema import spec_field
+from desmrta.spec.schema import spec_field
 
 Location = str | tuple[float, float]
 """A named spot of the world, or ``[x, y]`` in metres."""

@@ -35,9 +35,9 @@ from shapely.geometry.base import BaseGeometry
 
 from desmrta import __version__
 from desmrta.errors import InternalError, SpecError, UnknownNameError, UserError
-from desmrta.polygonise import map_geometry
-from desmrta.rosmap import OccupancyMap, load_map
-from desmrta.world import Spot, World
+from desmrta.maps.polygonise import map_geometry
+from desmrta.maps.rosmap import OccupancyMap, load_map
+from desmrta.spec.world import Spot, World
 
 ROLES = ("dock", "task", "waypoint", "spot")
 GENERATED = ("map.geojson", "world.toml", "spots.toml")

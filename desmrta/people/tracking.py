@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.interfaces import BoolArray, FloatArray
-from desmrta.spec import TrackingSpec
+from desmrta.spec.model import TrackingSpec
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 _I4 = np.eye(4)

@@ -1,22 +1,22 @@
 """The market strategy base: Hoplites coordination, per-task risk and its trace, for subclasses.
 
-A :class:`MarketStrategy` is one robot's side of the market (:class:`~desmrta.market.Market`,
-its state in :attr:`MarketStrategy.market`). It answers the kernel's calls the way every
-market strategy does — plan at the start, replan when a task is done or added, take part in
-passive and active coordination on every message — and on every planning step evaluates every
-open task (distance, risk γ, social uncertainty σ and cost: an
-:class:`~desmrta.market.Evaluation`), records them as ``risk`` trace events (what the report
-draws) and hands them to :meth:`MarketStrategy.step`, the one method a subclass writes: it says
-*when* to verify, replan, rebid or wait; the market decides *what*.
+A :class:`MarketStrategy` is one robot's side of the market
+(:class:`~desmrta.coordination.market.Market`, its state in :attr:`MarketStrategy.market`). It
+answers the kernel's calls the way every market strategy does — plan at the start, replan when
+a task is done or added, take part in passive and active coordination on every message — and on
+every planning step evaluates every open task (distance, risk γ, social uncertainty σ and cost:
+an :class:`~desmrta.coordination.market.Evaluation`), records them as ``risk`` trace events
+(what the report draws) and hands them to :meth:`MarketStrategy.step`, the one method a
+subclass writes: it says *when* to verify, replan, rebid or wait; the market decides *what*.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from desmrta.comms import Message
+from desmrta.coordination.market import Evaluation, Market
 from desmrta.interfaces import Agent
-from desmrta.market import Evaluation, Market
+from desmrta.sim.comms import Message
 
 
 class MarketStrategy:

@@ -12,7 +12,7 @@ from desmrta.errors import PluginError
 from desmrta.interfaces import MetricInputs
 
 if TYPE_CHECKING:
-    from desmrta.kernel import Run, RunOutcome
+    from desmrta.sim.kernel import Run, RunOutcome
 
 
 def sample_times(end_s: float, step_s: float) -> np.ndarray:
@@ -54,7 +54,7 @@ def _mission_time(run: Run, end_s: float) -> float:
 
 
 def assemble(run: Run, end_s: float, checks: dict[str, Any] | None = None) -> RunOutcome:
-    from desmrta.kernel import RunOutcome
+    from desmrta.sim.kernel import RunOutcome
 
     spec = run.spec
     inputs = metric_inputs(run, end_s, spec.rates.metric_step_s)

@@ -12,10 +12,10 @@ import simpy
 from desmrta.interfaces import FloatArray, SocialCostShape
 
 if TYPE_CHECKING:
-    from desmrta.kernel import Run
-    from desmrta.robot import Robot
-    from desmrta.spec import MarketSpec
-    from desmrta.tracking import Tracker
+    from desmrta.people.tracking import Tracker
+    from desmrta.sim.kernel import Run
+    from desmrta.sim.robot import Robot
+    from desmrta.spec.model import MarketSpec
 
 XY = tuple[float, float]
 

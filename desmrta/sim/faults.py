@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING, Any
 
 import simpy
 
-from desmrta.spec import RobotFailure, Slowdown
+from desmrta.spec.model import RobotFailure, Slowdown
 
 if TYPE_CHECKING:
-    from desmrta.kernel import Run
+    from desmrta.sim.kernel import Run
 
 
 def failure_process(

@@ -19,7 +19,7 @@ import numpy as np
 import skfmm
 from numpy.typing import NDArray
 
-from desmrta.grid import OccupancyGrid
+from desmrta.maps.grid import OccupancyGrid
 
 FloatArray = NDArray[np.float64]
 

@@ -6,7 +6,7 @@ every stretch of 20 samples in which the person is present at every step counts 
 windows of the Social-GAN evaluation. A window that spans a gap in the person's samples
 (a step that is not the sampling step) is skipped.
 
-For each window, :class:`~desmrta.tracking.Tracker` — the robots' own filter, with the
+For each window, :class:`~desmrta.people.tracking.Tracker` — the robots' own filter, with the
 scenario's tracking settings — fuses the observed positions as measurements and predicts
 the next ``predict`` positions; ADE is the mean distance to the truth over all predicted
 steps of all windows, FDE the mean over windows at the last step. The plain constant
@@ -27,8 +27,8 @@ import numpy as np
 
 from desmrta.errors import UserError
 from desmrta.interfaces import FloatArray, Trajectory
-from desmrta.spec import MAX_WALKING_SPEED_MPS, TrackingSpec
-from desmrta.tracking import make_tracker
+from desmrta.people.tracking import make_tracker
+from desmrta.spec.model import MAX_WALKING_SPEED_MPS, TrackingSpec
 
 # windows per Tracker: adding a track copies the state arrays, so one tracker for
 # thousands of windows would be quadratic
@@ -151,7 +151,7 @@ def evaluate(
     """Score the tracker's prediction over every window of every person.
 
     Args:
-        tracks: recorded people (any reader of :mod:`desmrta.recorded`).
+        tracks: recorded people (any reader of :mod:`desmrta.people.recorded`).
         observe: observed steps per window (≥ 2).
         predict: predicted steps per window (≥ 1).
         step_s: the sampling step; inferred from the data when ``None``.

@@ -17,8 +17,8 @@ import numpy as np
 
 from desmrta.errors import SpecError, UserError
 from desmrta.interfaces import Trajectory
-from desmrta.recorded.rosbag import read_rosbag
-from desmrta.recorded.text import export_csv, normalise_id, read_csv, read_eth_ucy
+from desmrta.people.recorded.rosbag import read_rosbag
+from desmrta.people.recorded.text import export_csv, normalise_id, read_csv, read_eth_ucy
 
 __all__ = [
     "Placement",

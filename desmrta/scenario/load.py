@@ -11,15 +11,15 @@ from typing import Any
 import networkx as nx
 import shapely
 
-from desmrta import navgraph
 from desmrta.errors import SpecError, UnknownNameError, UserError, describe
 from desmrta.interfaces import ResolvedHuman
-from desmrta.overrides import apply_overrides, override_key
+from desmrta.maps import navgraph
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
-from desmrta.schema import parse
-from desmrta.spec import Distribution, HumanSpec, Location, ScenarioSpec
-from desmrta.world import World
+from desmrta.spec.model import Distribution, HumanSpec, Location, ScenarioSpec
+from desmrta.spec.overrides import apply_overrides, override_key
+from desmrta.spec.schema import parse
+from desmrta.spec.world import World
 
 XY = tuple[float, float]
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from desmrta.crowd import Crowd
 from desmrta.errors import PluginError, SpecError, UserError
 from desmrta.interfaces import (
     HumanContext,
@@ -17,9 +16,10 @@ from desmrta.interfaces import (
     StrategyFactory,
     Trajectory,
 )
+from desmrta.people.crowd import Crowd
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
-from desmrta.scenario import Scenario
+from desmrta.scenario.load import Scenario
 
 
 @dataclass(frozen=True)

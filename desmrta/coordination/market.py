@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from desmrta.comms import Message
+from desmrta.coordination.plans import CostTable, best_plan
+from desmrta.coordination.risk import PathRisk, path_risks
 from desmrta.interfaces import Agent, BoolArray, FloatArray
-from desmrta.plans import CostTable, best_plan
-from desmrta.risk import PathRisk, path_risks
+from desmrta.sim.comms import Message
 
 
 @dataclass(frozen=True)

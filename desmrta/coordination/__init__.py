@@ -1,0 +1,1 @@
+"""Coordination: the Hoplites-style market, plans and their balance, risk, the strategy base."""

@@ -1,0 +1,1 @@
+"""Navigation and maps: occupancy grids, FMM distance fields, the human-route graph, ROS maps."""

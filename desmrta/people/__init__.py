@@ -1,0 +1,1 @@
+"""People and tracking: ground-truth crowds, the social costmap, Kalman tracking, recorded walks."""
