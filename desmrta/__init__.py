@@ -7,8 +7,7 @@ these names come from are the kernel's own and may move.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
+from desmrta._version import __version__
 from desmrta.coordination.market import Evaluation, Market
 from desmrta.coordination.strategy import MarketStrategy
 from desmrta.errors import PluginError, SpecError, UnknownNameError, UserError
@@ -22,6 +21,7 @@ from desmrta.interfaces import (
     FloatArray,
     HumanContext,
     HumanMotionModel,
+    Message,
     Metric,
     MetricInfo,
     MetricInputs,
@@ -34,15 +34,15 @@ from desmrta.interfaces import (
     SocialCostShape,
     Strategy,
     StrategyFactory,
+    TrackerView,
     Trajectory,
     WorldLoader,
 )
 from desmrta.people.social import costmap_values, proxemic_costmap
 from desmrta.plugins import build_registries, default_registries
 from desmrta.registry import Entry, Provider, Registry
-from desmrta.sim.comms import Message
 from desmrta.spec.model import Distribution, NavigationSpec
-from desmrta.spec.schema import spec_field
+from desmrta.spec.schema import parse, spec_field
 from desmrta.spec.world import Spot, World
 
 __all__ = [
@@ -78,6 +78,7 @@ __all__ = [
     "Spot",
     "Strategy",
     "StrategyFactory",
+    "TrackerView",
     "Trajectory",
     "UnknownNameError",
     "UserError",
@@ -88,6 +89,7 @@ __all__ = [
     "costmap_values",
     "default_registries",
     "hookimpl",
+    "parse",
     "proxemic_costmap",
     "spec_field",
 ]

@@ -12,7 +12,8 @@ from desmrta.outputs import write_atomic
 from desmrta.plugins import Registries, default_registries
 from desmrta.scenario.load import Scenario, load_scenario, read_toml
 from desmrta.sim.context import build_context
-from desmrta.sim.kernel import RunOutcome, simulate
+from desmrta.sim.kernel import simulate
+from desmrta.sim.results import RunOutcome
 from desmrta.spec.overrides import apply_overrides
 
 

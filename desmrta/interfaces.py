@@ -8,7 +8,7 @@ except the per-run objects' methods, which the kernel calls from its processes.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -18,13 +18,33 @@ from numpy.typing import NDArray
 from desmrta.spec.world import World
 
 if TYPE_CHECKING:
-    from desmrta.people.tracking import Tracker
     from desmrta.rng import Streams
-    from desmrta.sim.comms import Message
     from desmrta.spec.model import HumanSpec, MarketSpec, NavigationSpec
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+
+# --- messages ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Message:
+    """One message between robots.
+
+    Attributes:
+        kind: what it is ("plan", "request", "detections", …).
+        src: sender id.
+        dst: recipient id.
+        sent_at: simulated send time (observations inside carry their own stamps).
+        payload: the content; plain data only.
+    """
+
+    kind: str
+    src: str
+    dst: str
+    sent_at: float
+    payload: Mapping[str, Any] = field(default_factory=dict)
 
 
 # --- what every factory has ----------------------------------------------------------------
@@ -195,6 +215,52 @@ class SocialCostModel(Factory, Protocol):
 # --- strategies ---------------------------------------------------------------------------
 
 
+class TrackerView(Protocol):
+    """What a strategy reads of its robot's people tracker; the kernel alone updates it.
+
+    Track ``j`` of every array is person ``ids[j]``; positions and velocities are in the
+    world frame [m, m/s].
+    """
+
+    @property
+    def ids(self) -> Sequence[str]:
+        """The tracked people, in track order."""
+        ...
+
+    @property
+    def first_seen(self) -> FloatArray:
+        """When each track was first seen [s] (N,)."""
+        ...
+
+    def __len__(self) -> int: ...
+
+    def predict(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Predicted position means (N, T, 2) and covariances (N, T, 2, 2) at ``times``."""
+        ...
+
+    def predict_blocks(
+        self, times: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray, FloatArray]]:
+        """:meth:`predict` with the covariances as their entries (xx, xy, yy), each (N, T)."""
+        ...
+
+    def speeds(self) -> FloatArray:
+        """Estimated speed of each track [m/s] (N,)."""
+        ...
+
+    def velocities(self) -> FloatArray:
+        """Estimated velocity of each track [m/s] (N, 2)."""
+        ...
+
+    def moving(self) -> BoolArray:
+        """Whether each track's speed is non-zero at ``tracking.motion_confidence`` (N,)."""
+        ...
+
+    def pop_events(self) -> list[tuple[float, str, str]]:
+        """Events since the last call: (t, "seen" | "lost", person id)."""
+        ...
+
+
 class Agent(Protocol):
     """One robot as its strategy sees it: the only way a strategy acts on the run.
 
@@ -210,9 +276,6 @@ class Agent(Protocol):
     """
 
     rng: np.random.Generator
-    #: the robot's people tracker (Kalman filter per perceived person): ``ids``,
-    #: ``speeds()``, ``velocities()``, ``moving()``, ``first_seen``, ``pop_events()``
-    tracker: Tracker
     #: task ids this robot knows to be done (the strategy adds what teammates report)
     known_done: set[str]
     #: free per-robot storage for a strategy
@@ -221,6 +284,11 @@ class Agent(Protocol):
     @property
     def id(self) -> str:
         """This robot's id."""
+        ...
+
+    @property
+    def tracker(self) -> TrackerView:
+        """The robot's people tracker (a Kalman filter per perceived person)."""
         ...
 
     @property
@@ -348,7 +416,13 @@ class Agent(Protocol):
 
 
 class Strategy(Protocol):
-    """One robot's decision maker: when to (re)plan, what to claim, how to coordinate."""
+    """One robot's decision maker: when to (re)plan, what to claim, how to coordinate.
+
+    A strategy may also define ``snapshot() -> Mapping[str, Any]``: its state as plain data
+    (a :class:`~desmrta.MarketStrategy` gives ``{"plan": [...]}``), which the invariants'
+    report shows for each robot when a run deadlocks. The kernel never reads a strategy's
+    attributes.
+    """
 
     def start(self, agent: Agent) -> None:
         """Called once at t = 0."""

@@ -18,7 +18,7 @@ import pytest
 from desmrta_builtins.perception import ConicParams, ConicPerception, GlobalPerceiver
 
 from desmrta.api import run_scenario
-from desmrta.sim.kernel import RunOutcome
+from desmrta.sim.results import RunOutcome
 from desmrta.spec.world import World
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"

@@ -14,9 +14,9 @@ import pytest
 from desmrta_builtins.strategies.greedy import Greedy
 
 from desmrta.api import run_scenario
+from desmrta.interfaces import Message
 from desmrta.sim.agent import RobotAgent
-from desmrta.sim.comms import Message
-from desmrta.sim.kernel import RunOutcome
+from desmrta.sim.results import RunOutcome
 from desmrta.study.fuzz import late_conflicts, pursuits
 
 WORLDS = Path(__file__).resolve().parents[1] / "worlds"

@@ -17,9 +17,9 @@ import pytest
 from desmrta_builtins.social_cost import IsotropicShape
 
 from desmrta.coordination.market import Market
+from desmrta.interfaces import Message
 from desmrta.people.tracking import Tracker
 from desmrta.sim.agent import RobotAgent
-from desmrta.sim.comms import Message
 from desmrta.spec.model import MarketSpec, TrackingSpec
 
 XY = tuple[float, float]

@@ -103,12 +103,8 @@ def test_every_public_name_is_importable_from_desmrta() -> None:
         assert name in desmrta.__all__
 
 
-#: the kernel numerics and readers that built-ins other than strategies still use directly
-STILL_INTERNAL = {
-    "plugins/desmrta_builtins/navigation.py": {"maps"},
-    "plugins/desmrta_builtins/rosmap.py": {"maps"},
-    "plugins/desmrta_builtins/recorded.py": {"people", "spec"},
-}
+#: the public subpackages beside ``desmrta`` itself (docs/plugins.md, "The public API")
+PUBLIC_SUBPACKAGES = {"maps", "people"}
 
 
 def test_the_plugins_and_the_example_import_only_the_public_api() -> None:
@@ -117,4 +113,6 @@ def test_the_plugins_and_the_example_import_only_the_public_api() -> None:
         for path in sorted(folder.rglob("*.py")):
             for m in INTERNAL.finditer(path.read_text(encoding="utf-8")):
                 found.setdefault(path.relative_to(ROOT).as_posix(), set()).add(m[2])
-    assert found == STILL_INTERNAL
+    assert {path: names - PUBLIC_SUBPACKAGES for path, names in found.items()} == {
+        path: set() for path in found
+    }

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from desmrta import __version__
+from desmrta._version import __version__
 from desmrta.errors import PluginError, UserError
 
 

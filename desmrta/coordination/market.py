@@ -27,8 +27,7 @@ import numpy as np
 
 from desmrta.coordination.plans import CostTable, best_plan
 from desmrta.coordination.risk import PathRisk, path_risks
-from desmrta.interfaces import Agent, BoolArray, FloatArray
-from desmrta.sim.comms import Message
+from desmrta.interfaces import Agent, BoolArray, FloatArray, Message
 
 
 @dataclass(frozen=True)

@@ -13,10 +13,10 @@ subclass writes: it says *when* to verify, replan, rebid or wait; the market dec
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from desmrta.coordination.market import Evaluation, Market
-from desmrta.interfaces import Agent
-from desmrta.sim.comms import Message
+from desmrta.interfaces import Agent, Message
 
 
 class MarketStrategy:
@@ -74,6 +74,10 @@ class MarketStrategy:
         return tuple(self.market.plan)
 
     # -- the kernel's calls ----------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """What this robot's market is doing, as plain data (the invariants' report)."""
+        return {"plan": list(self.market.plan)}
 
     def start(self, agent: Agent) -> None:
         self.market.replan(agent, "start")

@@ -33,7 +33,7 @@ import shapely
 from shapely.geometry import mapping
 from shapely.geometry.base import BaseGeometry
 
-from desmrta import __version__
+from desmrta._version import __version__
 from desmrta.errors import InternalError, SpecError, UnknownNameError, UserError
 from desmrta.maps.polygonise import map_geometry
 from desmrta.maps.rosmap import OccupancyMap, load_map

@@ -13,8 +13,8 @@ from desmrta.interfaces import FloatArray, SocialCostShape
 
 if TYPE_CHECKING:
     from desmrta.people.tracking import Tracker
-    from desmrta.sim.kernel import Run
     from desmrta.sim.robot import Robot
+    from desmrta.sim.views import AgentRun
     from desmrta.spec.model import MarketSpec
 
 XY = tuple[float, float]
@@ -27,7 +27,7 @@ class RobotAgent:
     only what its robot perceives, tracks and is told.
     """
 
-    def __init__(self, run: Run, robot: Robot, rng: np.random.Generator, tracker: Tracker):
+    def __init__(self, run: AgentRun, robot: Robot, rng: np.random.Generator, tracker: Tracker):
         self._run = run
         self._robot = robot
         self.rng = rng
@@ -63,7 +63,7 @@ class RobotAgent:
     @property
     def social_cost(self) -> SocialCostShape:
         """The run's social cost model (the proxemic Gaussian risk is computed with)."""
-        return self._run.ctx.social_cost
+        return self._run.social_cost
 
     @property
     def waypoint_spacing_m(self) -> float:

@@ -3,33 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Generator, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import simpy
 
+from desmrta.interfaces import Message
 from desmrta.spec.model import CommsSpec, FaultsSpec, LatencySpec
-
-
-@dataclass(frozen=True)
-class Message:
-    """One message between robots.
-
-    Attributes:
-        kind: what it is ("plan", "request", "detections", …).
-        src: sender id.
-        dst: recipient id.
-        sent_at: simulated send time (observations inside carry their own stamps).
-        payload: the content; plain data only.
-    """
-
-    kind: str
-    src: str
-    dst: str
-    sent_at: float
-    payload: Mapping[str, Any] = field(default_factory=dict)
-
 
 Deliver = Callable[[Message], None]
 

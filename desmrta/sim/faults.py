@@ -11,11 +11,11 @@ import simpy
 from desmrta.spec.model import RobotFailure, Slowdown
 
 if TYPE_CHECKING:
-    from desmrta.sim.kernel import Run
+    from desmrta.sim.views import FaultRun
 
 
 def failure_process(
-    env: simpy.Environment, run: Run, failure: RobotFailure
+    env: simpy.Environment, run: FaultRun, failure: RobotFailure
 ) -> Generator[Any, None, None]:
     """At ``at_s`` the robot dies; an announced failure is broadcast first."""
     yield env.timeout(failure.at_s)
@@ -31,7 +31,7 @@ def failure_process(
 
 
 def slowdown_process(
-    env: simpy.Environment, run: Run, slowdown: Slowdown
+    env: simpy.Environment, run: FaultRun, slowdown: Slowdown
 ) -> Generator[Any, None, None]:
     yield env.timeout(slowdown.at_s)
     robot = run.robots[run.robot_ids.index(slowdown.robot)]
@@ -41,7 +41,7 @@ def slowdown_process(
     run.trace.event(env.now, "slowdown", robot=robot.id, speed_mps=round(robot.speed_mps, 4))
 
 
-def heartbeat_process(env: simpy.Environment, run: Run, i: int) -> Generator[Any, None, None]:
+def heartbeat_process(env: simpy.Environment, run: FaultRun, i: int) -> Generator[Any, None, None]:
     """A small periodic message, so silence means failure (or a partition), whatever the
     strategy's own message pattern."""
     period = run.spec.faults.heartbeat_timeout_s / 3.0

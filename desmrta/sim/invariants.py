@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import simpy
 
 if TYPE_CHECKING:
-    from desmrta.sim.kernel import Run
+    from desmrta.sim.views import InvariantRun
     from desmrta.spec.model import ScenarioSpec
 
 
@@ -58,7 +58,7 @@ class Monitor:
     _last_progress_t: float = 0.0
 
 
-def watch(run: Run, mon: Monitor) -> None:
+def watch(run: InvariantRun, mon: Monitor) -> None:
     """Time owner conflicts from the robots' goal changes (exact, and rare events), so a
     conflict is a pair of robots pursuing one task together, from the later of their two
     starts until the first of them turns away or dies."""
@@ -77,7 +77,9 @@ def watch(run: Run, mon: Monitor) -> None:
         r.on_goal = goal_changed
 
 
-def monitor_process(env: simpy.Environment, run: Run, mon: Monitor) -> Generator[Any, None, None]:
+def monitor_process(
+    env: simpy.Environment, run: InvariantRun, mon: Monitor
+) -> Generator[Any, None, None]:
     spec = run.spec.invariants
     period = 1.0 / run.spec.rates.planning_hz
     while True:
@@ -109,7 +111,7 @@ def monitor_process(env: simpy.Environment, run: Run, mon: Monitor) -> Generator
             return
 
 
-def _check_owners(run: Run, mon: Monitor, now: float) -> None:
+def _check_owners(run: InvariantRun, mon: Monitor, now: float) -> None:
     """Report the conflicts still going on that have outlived the grace."""
     for task, who in mon.pursuing.items():
         if len(who) < 2:
@@ -121,7 +123,7 @@ def _check_owners(run: Run, mon: Monitor, now: float) -> None:
 
 
 def _conflict(
-    run: Run, mon: Monitor, task: str, pair: tuple[str, str], start: float, now: float
+    run: InvariantRun, mon: Monitor, task: str, pair: tuple[str, str], start: float, now: float
 ) -> None:
     """Two robots pursued ``task`` together from ``start`` until ``now`` (so far)."""
     _note_length(mon, task, now - start)
@@ -140,24 +142,26 @@ def _note_length(mon: Monitor, task: str, length: float) -> None:
         mon.longest_conflict = (length, task)
 
 
-def _state(run: Run) -> list[dict[str, Any]]:
+def _state(run: InvariantRun) -> list[dict[str, Any]]:
     out = []
     for r, strategy in zip(run.robots, run.strategies, strict=True):
-        plan = getattr(getattr(strategy, "market", None), "plan", None)
-        out.append(
-            {
-                "robot": r.id,
-                "dead": r.dead,
-                "goal": r.goal,
-                "stopped": r.stopped,
-                "halted": r.halted,
-                "plan": list(plan) if plan is not None else None,
-            }
-        )
+        entry: dict[str, Any] = {
+            "robot": r.id,
+            "dead": r.dead,
+            "goal": r.goal,
+            "stopped": r.stopped,
+            "halted": r.halted,
+            "plan": None,
+        }
+        # a strategy says what it is doing through its optional snapshot(), plain data
+        snapshot = getattr(strategy, "snapshot", None)
+        if snapshot is not None:
+            entry.update(snapshot())
+        out.append(entry)
     return out
 
 
-def report(run: Run, mon: Monitor, end: float) -> dict[str, Any]:
+def report(run: InvariantRun, mon: Monitor, end: float) -> dict[str, Any]:
     """The ``invariants`` entry of the run record, and its details."""
     tasks = run.mission.tasks
     open_tasks = [t.id for t in tasks.values() if t.done_at is None]

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable, Generator, Mapping
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -12,7 +11,7 @@ import numpy as np
 import simpy
 
 from desmrta.errors import InternalError, PluginError
-from desmrta.interfaces import Strategy
+from desmrta.interfaces import Navigator, SocialCostShape, Strategy
 from desmrta.people.tracking import make_tracker
 from desmrta.sim.agent import RobotAgent, timer_process
 from desmrta.sim.comms import MessageBus
@@ -21,7 +20,9 @@ from desmrta.sim.faults import failure_process, heartbeat_process, slowdown_proc
 from desmrta.sim.invariants import Monitor, monitor_process, watch
 from desmrta.sim.invariants import report as invariants_report
 from desmrta.sim.mission import Mission, TaskState, Trace
+from desmrta.sim.results import RunOutcome, assemble
 from desmrta.sim.robot import Robot, motion_process
+from desmrta.spec.model import ScenarioSpec
 
 #: how far from a task's location the end of a path may be (the navigator snaps goals to the
 #: nearest navigable cell centre, at most five cells away)
@@ -30,7 +31,12 @@ ARRIVAL_TOLERANCE_M = 0.4
 
 @dataclass
 class Run:
-    """Mutable state of one simulation, shared by its processes."""
+    """Mutable state of one simulation, owned by the kernel's processes.
+
+    The other parts of a run get it only as one of the narrow views of
+    :mod:`desmrta.sim.views` (the agent an ``AgentRun``, faults a ``FaultRun``, …), which
+    this class satisfies structurally.
+    """
 
     ctx: RunContext
     env: simpy.Environment
@@ -47,12 +53,16 @@ class Run:
     samples: dict[float, dict[str, Any]] = field(default_factory=dict)
 
     @property
-    def spec(self) -> Any:
+    def spec(self) -> ScenarioSpec:
         return self.ctx.scenario.spec
 
     @property
-    def navigator(self) -> Any:
+    def navigator(self) -> Navigator:
         return self.ctx.navigator
+
+    @property
+    def social_cost(self) -> SocialCostShape:
+        return self.ctx.social_cost
 
     @property
     def failure_detection(self) -> bool:
@@ -103,22 +113,6 @@ class Run:
         if robot.goal is not None and robot.path is not None and robot.length <= 1e-9:
             goal = robot.arrive(self.env.now)
             self.on_arrival(robot, goal)
-
-
-@dataclass(frozen=True, eq=False)
-class RunOutcome:
-    """What a run leaves: the record (``desmrta run --json``) and the trace events.
-
-    The trace (events plus poses sampled every ``trace.pose_step_s``) is assembled the first
-    time it is asked for: most runs of a study never write theirs.
-    """
-
-    record: Mapping[str, Any]
-    make_trace: Callable[[], list[dict[str, Any]]] = field(repr=False)
-
-    @functools.cached_property
-    def trace(self) -> list[dict[str, Any]]:
-        return self.make_trace()
 
 
 def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
@@ -177,8 +171,6 @@ def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
     end = float(env.now)
     for robot in run.robots:
         robot.freeze(end)
-    from desmrta.sim.results import assemble  # late: results imports metrics types
-
     return assemble(run, end, invariants_report(run, monitor, end))
 
 

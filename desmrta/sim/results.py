@@ -2,17 +2,36 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from desmrta import __version__
+from desmrta._version import __version__
 from desmrta.errors import PluginError
 from desmrta.interfaces import MetricInputs
 
 if TYPE_CHECKING:
-    from desmrta.sim.kernel import Run, RunOutcome
+    from desmrta.sim.views import FinishedRun
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutcome:
+    """What a run leaves: the record (``desmrta run --json``) and the trace events.
+
+    The trace (events plus poses sampled every ``trace.pose_step_s``) is assembled the first
+    time it is asked for: most runs of a study never write theirs.
+    """
+
+    record: Mapping[str, Any]
+    make_trace: Callable[[], list[dict[str, Any]]] = field(repr=False)
+
+    @functools.cached_property
+    def trace(self) -> list[dict[str, Any]]:
+        return self.make_trace()
 
 
 def sample_times(end_s: float, step_s: float) -> np.ndarray:
@@ -21,7 +40,7 @@ def sample_times(end_s: float, step_s: float) -> np.ndarray:
     return np.arange(n + 1) * step_s
 
 
-def metric_inputs(run: Run, end_s: float, step_s: float) -> MetricInputs:
+def metric_inputs(run: FinishedRun, end_s: float, step_s: float) -> MetricInputs:
     """Ground truth of ``run`` sampled every ``step_s`` (one vectorised pass)."""
     ctx = run.ctx
     t = sample_times(end_s, step_s)
@@ -47,15 +66,13 @@ def metric_inputs(run: Run, end_s: float, step_s: float) -> MetricInputs:
     )
 
 
-def _mission_time(run: Run, end_s: float) -> float:
+def _mission_time(run: FinishedRun, end_s: float) -> float:
     if not run.mission.finished:
         return end_s
     return max(t.done_at or 0.0 for t in run.mission.tasks.values())
 
 
-def assemble(run: Run, end_s: float, checks: dict[str, Any] | None = None) -> RunOutcome:
-    from desmrta.sim.kernel import RunOutcome
-
+def assemble(run: FinishedRun, end_s: float, checks: dict[str, Any] | None = None) -> RunOutcome:
     spec = run.spec
     inputs = metric_inputs(run, end_s, spec.rates.metric_step_s)
     metrics: dict[str, Any] = {}
@@ -128,7 +145,7 @@ def assemble(run: Run, end_s: float, checks: dict[str, Any] | None = None) -> Ru
     return RunOutcome(record=record, make_trace=make_trace)
 
 
-def _pose_events(run: Run, end_s: float, step_s: float) -> list[dict[str, Any]]:
+def _pose_events(run: FinishedRun, end_s: float, step_s: float) -> list[dict[str, Any]]:
     t = sample_times(end_s, step_s)
     robots = [r.trajectory(t)[0] for r in run.robots]
     humans = run.ctx.crowd.positions_at(t)

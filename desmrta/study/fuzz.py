@@ -38,7 +38,7 @@ from desmrta.errors import PluginError
 from desmrta.scenario.load import read_toml
 from desmrta.sim.context import build_context
 from desmrta.sim.invariants import latency_bound_s
-from desmrta.sim.kernel import RunOutcome
+from desmrta.sim.results import RunOutcome
 from desmrta.spec.model import LatencySpec
 
 T = TypeVar("T")

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from desmrta import __version__
+from desmrta._version import __version__
 from desmrta.api import prepare
 from desmrta.errors import SpecError, UserError
 from desmrta.outputs import atomic_path

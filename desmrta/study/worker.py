@@ -7,7 +7,7 @@ import traceback
 from dataclasses import asdict
 from typing import Any
 
-from desmrta import __version__
+from desmrta._version import __version__
 from desmrta.study.spec import RunTask
 
 

@@ -22,8 +22,15 @@ from desmrta import (
     hookimpl,
     spec_field,
 )
-from desmrta.maps.fields import DistanceField, FieldCache, Trails, descend, resample
-from desmrta.maps.grid import OccupancyGrid, rasterise
+from desmrta.maps import (
+    DistanceField,
+    FieldCache,
+    OccupancyGrid,
+    Trails,
+    descend,
+    rasterise,
+    resample,
+)
 
 XY = tuple[float, float]
 

@@ -31,8 +31,10 @@ from desmrta import (
     SpecError,
     Trajectory,
     hookimpl,
+    parse,
+    spec_field,
 )
-from desmrta.people.recorded import (
+from desmrta.people import (
     Placement,
     normalise_id,
     place,
@@ -40,7 +42,6 @@ from desmrta.people.recorded import (
     read_eth_ucy,
     read_rosbag,
 )
-from desmrta.spec.schema import parse, spec_field
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from desmrta import Registry, World, WorldLoader, hookimpl
-from desmrta.maps.polygonise import world_from_map
-from desmrta.maps.rosmap import load_map
+from desmrta.maps import load_map, world_from_map
 
 
 class RosMapLoader:
