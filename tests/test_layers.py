@@ -31,3 +31,18 @@ def test_the_top_level_is_a_handful_of_modules() -> None:
     top = sorted(p.stem for p in (ROOT / "desmrta").glob("*.py"))
     modules = [m for m in top if m not in ("__init__", "__main__")]
     assert len(modules) <= 10, modules
+
+
+#: the line budget of a module, tests included (SimPy's largest is 655); two test modules of
+#: tables of bad inputs and conformance cases sit just above 600
+MAX_LINES = 650
+
+
+def test_no_module_is_over_the_line_budget() -> None:
+    long = {}
+    for folder in ("desmrta", "plugins", "tests"):
+        for path in (ROOT / folder).rglob("*.py"):
+            n = len(path.read_text(encoding="utf-8").splitlines())
+            if n > MAX_LINES:
+                long[path.relative_to(ROOT).as_posix()] = n
+    assert long == {}
