@@ -1,0 +1,154 @@
+"""Wire one run: resolve plugins, build the world's navigator, people and random streams."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from desmrta.errors import PluginError, SpecError, UserError
+from desmrta.interfaces import (
+    HumanContext,
+    Metric,
+    Navigator,
+    Perceiver,
+    ResolvedHuman,
+    SocialCostShape,
+    StrategyFactory,
+    Trajectory,
+)
+from desmrta.people.crowd import Crowd
+from desmrta.plugins import Registries
+from desmrta.rng import Streams
+from desmrta.scenario.load import Scenario
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """Everything a run's processes read; built once, before ``env.run()``."""
+
+    scenario: Scenario
+    streams: Streams
+    navigator: Navigator
+    crowd: Crowd
+    perceiver: Perceiver
+    social_cost: SocialCostShape
+    strategy: StrategyFactory
+    strategy_name: str
+    strategy_provider: str
+    strategy_params: Any
+    metrics: tuple[tuple[str, Metric], ...]
+    versions: dict[str, str]
+
+
+def build_context(scenario: Scenario, registries: Registries) -> RunContext:
+    """Resolve every plugin a scenario names and build the run's static parts.
+
+    Raises:
+        UserError: a task no robot can reach.
+    """
+    spec = scenario.spec
+    file = scenario.file
+    streams = Streams(spec.seed)
+    params = scenario.plugin_params
+    nav_model = registries.navigation.get(spec.navigation.model)
+    navigator = nav_model.build(
+        params[spec.navigation.model], scenario.world, scenario.task_xy, spec.navigation
+    )
+    width_m = 2 * (spec.navigation.robot_radius_m + spec.navigation.clearance_margin_m)
+    for i, task in enumerate(spec.tasks):
+        if all(navigator.distance(task.id, xy) == float("inf") for xy in scenario.robot_starts):
+            raise SpecError(
+                file=file,
+                field=f"tasks[{i}].location",
+                expected="a location some robot can reach",
+                found=list(scenario.task_xy[task.id]),
+                hint=f"no free path {width_m:g} m wide (robot diameter plus margins) connects "
+                f"task {task.id!r} to any robot's start",
+            )
+    crowd = Crowd(_trajectories(scenario, registries, streams))
+    perception = registries.perception.get(spec.perception)
+    social = registries.social_cost.get(spec.social_cost)
+    strategy = registries.strategies.entry(spec.strategy)
+    # get(), not the entries: a metric name two plugins registered is an error, not a pick
+    metrics = tuple((n, registries.metrics.get(n)) for n in registries.metrics.names())
+    versions = {p.plugin: f"{p.distribution} {p.version}".strip() for p in registries.plugins}
+    return RunContext(
+        scenario=scenario,
+        streams=streams,
+        navigator=navigator,
+        crowd=crowd,
+        perceiver=perception.build(params[spec.perception], scenario.world),
+        social_cost=social.build(params[spec.social_cost]),
+        strategy=strategy.obj,
+        strategy_name=strategy.name,
+        strategy_provider=f"{strategy.provider.distribution} {strategy.provider.version}".strip(),
+        strategy_params=params[spec.strategy],
+        metrics=metrics,
+        versions=versions,
+    )
+
+
+def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> list[Trajectory]:
+    """Every person's trajectory, in scenario order.
+
+    A model returns one trajectory per entry with the entry's id, or — a recording — any
+    number with ids ``ENTRY/…``, which keep the model's order at the entry's place.
+
+    Raises:
+        UserError: two people end up with the same id (``eth/1`` written as a scripted
+            person's id and also recorded by entry ``eth``).
+        PluginError: a model returns a trajectory that belongs to no entry it was given.
+    """
+    spec = scenario.spec
+    groups: dict[str, list[ResolvedHuman]] = {}
+    for h in scenario.humans:
+        groups.setdefault(h.spec.motion, []).append(h)
+    by_entry: dict[str, list[Trajectory]] = {h.id: [] for h in spec.humans}
+    for model_name, humans in sorted(groups.items()):
+        model = regs.human_motion.get(model_name)
+        ctx = HumanContext(
+            world=scenario.world,
+            rng=streams.get(f"humans/{model_name}"),
+            time_limit_s=spec.time_limit_s,
+            scenario_dir=scenario.file.parent,
+            scenario_file=scenario.file,
+            streams=streams,
+            params=scenario.plugin_params.get(model_name),
+        )
+        mine = {h.spec.id for h in humans}
+        for traj in model.trajectories(humans, ctx):
+            entry = traj.id if traj.id in mine else _entry_of(traj.id, mine)
+            if entry is None:
+                raise PluginError(
+                    f"human motion model {model_name!r} returned a trajectory {traj.id!r}, "
+                    f"which is neither the id of a person it was given nor ENTRY/…"
+                )
+            by_entry[entry].append(traj)
+        for h in humans:
+            if not by_entry[h.spec.id]:
+                raise PluginError(
+                    f"human motion model {model_name!r} returned no trajectory for {h.spec.id!r}"
+                )
+    index = {h.id: i for i, h in enumerate(spec.humans)}
+    out: list[Trajectory] = []
+    source: dict[str, str] = {}
+    for person in spec.humans:
+        for traj in by_entry[person.id]:
+            if traj.id in source:
+                first = source[traj.id]
+                raise UserError(
+                    f"expected person ids unique across the scenario, found {traj.id!r} from "
+                    f"humans[{index[first]}] ({first!r}) and from humans[{index[person.id]}] "
+                    f"({person.id!r}); rename one",
+                    file=scenario.file,
+                    field=f"humans[{max(index[first], index[person.id])}].id",
+                )
+            source[traj.id] = person.id
+            out.append(traj)
+    return out
+
+
+def _entry_of(traj_id: str, entries: set[str]) -> str | None:
+    """The entry a recorded person ``ENTRY/…`` expands from (the longest matching id)."""
+    matches = [e for e in entries if traj_id.startswith(f"{e}/")]
+    return max(matches, key=len) if matches else None
