@@ -53,7 +53,7 @@ def _spots() -> dict[str, tuple[tuple[float, float], str]]:
 
 def _world():  # type: ignore[no-untyped-def]
     from desmrta.plugins import default_registries
-    from desmrta.scenario import load_world
+    from desmrta.scenario.load import load_world
 
     return load_world(HERE, default_registries(), file=None, field="world")
 
@@ -63,7 +63,7 @@ def _connected(names: list[str]) -> set[str]:
     most of them (a room whose spot sits close to a wall joins no leg)."""
     import networkx as nx
 
-    from desmrta.navgraph import build_graph
+    from desmrta.maps.navgraph import build_graph
 
     graph = build_graph(_world())
     return max((set(names) & part for part in nx.connected_components(graph)), key=len)
@@ -74,7 +74,7 @@ def _free_points(spare_m: float) -> np.ndarray:
     largest connected free region (the floor; small islands are furniture gaps)."""
     from scipy import ndimage
 
-    from desmrta.grid import rasterise
+    from desmrta.maps.grid import rasterise
 
     grid = rasterise(_world(), 0.05, 0.375)
     labels, count = ndimage.label(grid.navigable)
