@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,6 +88,55 @@ class NavigationModel(Factory, Protocol):
         goals: Mapping[str, tuple[float, float]],
         nav: NavigationSpec,
     ) -> Navigator: ...
+
+
+@dataclass(frozen=True)
+class LocalView:
+    """What a robot's local planner gets at one control tick.
+
+    ``humans_xy`` and ``robots_xy`` are ground truth: the planner's own range sensors (the
+    MBot's lasers) decide what of it they see, and see it only as obstacles. People's
+    identities, velocities and uncertainty come from ``tracker`` alone: the robot's own
+    tracks (its perception and what teammates shared).
+
+    Attributes:
+        now: simulated time [s].
+        robot_id: the robot's id.
+        xy: (2,) the robot's position.
+        velocity: (2,) its velocity over the last control period [m/s] (0 when it stood).
+        speed_mps: its cruising (maximum) speed.
+        goal: the goal it drives to (a navigator goal name).
+        path: (N, 2) the rest of its global path, from here to the goal.
+        humans_xy: (H, 2) true positions of the people, NaN rows for absent ones.
+        robots_xy: (R, 2) true positions of the other living robots.
+        tracker: the robot's tracker (``ids``, ``predict_blocks(times)``).
+        period_s: the control period: the command holds this long.
+    """
+
+    now: float
+    robot_id: str
+    xy: FloatArray
+    velocity: FloatArray
+    speed_mps: float
+    goal: str
+    path: FloatArray
+    humans_xy: FloatArray
+    robots_xy: FloatArray
+    tracker: Tracker
+    period_s: float
+
+
+@runtime_checkable
+class LocalPlanner(Protocol):
+    """A navigator that also steers: the kernel runs one control process per robot at
+    ``rates.control_hz`` and drives the robot at the velocity it commands (constant, so
+    analytic, between ticks). A navigator without :meth:`command` keeps the event-driven
+    path following with :meth:`Navigator.must_halt` as its only local rule."""
+
+    def command(self, view: LocalView) -> tuple[float, float] | None:
+        """The velocity (vx, vy) [m/s] to hold until the next tick, or None once the robot
+        is at the end of its path (the kernel then completes the arrival)."""
+        ...
 
 
 # --- humans -------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from desmrta.comms import MessageBus
 from desmrta.context import RunContext
 from desmrta.errors import InternalError, PluginError
 from desmrta.faults import failure_process, heartbeat_process, slowdown_process
-from desmrta.interfaces import Strategy
+from desmrta.interfaces import LocalPlanner, LocalView, Strategy
 from desmrta.invariants import Monitor, monitor_process, watch
 from desmrta.invariants import report as invariants_report
 from desmrta.mission import Mission, TaskState, Trace
@@ -152,10 +152,16 @@ def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
         run.agents.append(agent)
         run.strategies.append(ctx.strategy.create(ctx.strategy_params, robot.id))
         bus.attach(robot.id, _inbox(run, i))
+    # a navigator that steers (fmm-dwa) drives every robot by velocity commands from one
+    # control process per robot; otherwise motion stays purely event-driven
+    planner = ctx.navigator if isinstance(ctx.navigator, LocalPlanner) else None
     for i, robot in enumerate(run.robots):
+        robot.driven = planner is not None
         robot.proc = env.process(motion_process(env, robot, run.on_arrival))
         env.process(perception_process(env, run, i))
         env.process(planning_process(env, run, i))
+        if planner is not None:
+            env.process(control_process(env, run, i, planner))
     for t in spec.tasks:
         if t.release_s > 0:
             env.process(_release(env, run, t.id, t.release_s))
@@ -253,12 +259,57 @@ def perception_process(env: simpy.Environment, run: Run, i: int) -> Generator[An
                         {"t_obs": now, "ids": seen_ids, "xy": z.tolist()},
                     )
             agent.tracker.prune(now)
-            if robot.goal is not None:
+            # a steering navigator keeps its own distance (its control process halts it)
+            if robot.goal is not None and not robot.driven:
                 was = robot.halted
                 robot.set_halted(now, ctx.navigator.must_halt(xy, heading, humans))
                 if robot.halted != was:
                     kind = "halt" if robot.halted else "halt_end"
                     run.trace.event(now, kind, robot=robot.id, task=robot.goal)
+        yield env.timeout(period)
+
+
+def control_process(
+    env: simpy.Environment, run: Run, i: int, planner: LocalPlanner
+) -> Generator[Any, None, None]:
+    """Robot ``i``'s local planner: every control period, the velocity to hold until the
+    next one. A robot the planner holds still (no admissible motion) is halted, with
+    ``halt``/``halt_end`` events as the safety rule's; the strategy still sees it moving
+    towards its goal, as a real robot's navigation stack would report."""
+    robot = run.robots[i]
+    agent = run.agents[i]
+    period = 1.0 / run.spec.rates.control_hz
+    crowd = run.ctx.crowd
+    no_humans = np.zeros((0, 2))
+    while not robot.dead:
+        now = float(env.now)
+        goal = robot.goal
+        if goal is not None and robot.path is not None and not robot.stopped:
+            xy = robot.position(now)
+            others = [r.position(now) for r in run.robots if r is not robot and not r.dead]
+            view = LocalView(
+                now=now,
+                robot_id=robot.id,
+                xy=np.array(xy),
+                velocity=np.array(robot.vel if robot.moving else (0.0, 0.0)),
+                speed_mps=robot.speed_mps,
+                goal=goal,
+                path=robot.remaining_path(now, goal),  # type: ignore[arg-type]
+                humans_xy=crowd.positions(now) if crowd.n else no_humans,
+                robots_xy=np.array(others) if others else no_humans,
+                tracker=agent.tracker,
+                period_s=period,
+            )
+            cmd = planner.command(view)
+            if cmd is None:
+                run.on_arrival(robot, robot.arrive(now))
+            else:
+                blocked = abs(cmd[0]) + abs(cmd[1]) < 1e-9
+                if blocked != robot.halted:
+                    robot.set_halted(now, blocked)
+                    kind = "halt" if blocked else "halt_end"
+                    run.trace.event(now, kind, robot=robot.id, task=goal)
+                robot.drive(now, (float(cmd[0]), float(cmd[1])))
         yield env.timeout(period)
 
 

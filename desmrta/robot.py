@@ -2,6 +2,9 @@
 
 Between commands a moving robot's position is a closed-form function of time, so the
 motion process sleeps until the arrival time; stop, resume, halt and re-route interrupt it.
+A *driven* robot (a navigation model with a local planner) moves instead at the velocity
+its control process last commanded: still closed-form (a straight line) between ticks, and
+its progress along the global path is the projection of its position on that path.
 """
 
 from __future__ import annotations
@@ -58,11 +61,18 @@ class Robot:
         self.log_xy: list[XY] = [start]
         self.log_moving: list[bool] = [False]
         self.log_holding: list[bool] = [False]
+        #: driven by a local planner's velocity commands rather than along its path
+        self.driven = False
+        #: the commanded velocity (vx, vy) of a driven robot [m/s]
+        self.vel: XY = (0.0, 0.0)
 
     # -- state ----------------------------------------------------------------------------
 
     @property
     def moving(self) -> bool:
+        if self.driven:
+            # its control process, not the arc length, decides when it has arrived
+            return self.path is not None and not self.stopped and not self.halted
         return (
             self.path is not None
             and not self.stopped
@@ -71,7 +81,7 @@ class Robot:
         )
 
     def arc_at(self, t: float) -> float:
-        if not self.moving:
+        if not self.moving or self.driven:
             return self.s_ref
         return min(self.length, self.s_ref + self.speed_mps * (t - self.t_ref))
 
@@ -79,11 +89,14 @@ class Robot:
         """True position at ``t`` (≥ the last command's time)."""
         if not self.moving or self.path is None:
             return self.xy_ref
+        if self.driven:
+            dt = t - self.t_ref
+            return (self.xy_ref[0] + self.vel[0] * dt, self.xy_ref[1] + self.vel[1] * dt)
         return self._point_at(self.arc_at(t))
 
     def heading(self, t: float) -> float:
         """Direction of travel at ``t`` [rad]; the last one while stopped."""
-        if not self.moving or self.path is None:
+        if not self.moving or self.path is None or self.driven:
             return self.heading_rad
         return self._heading_at(self.arc_at(t))
 
@@ -93,7 +106,7 @@ class Robot:
             return None
         s = self.arc_at(t)
         i = int(np.searchsorted(self._cum, s, side="right"))
-        here = np.array([self._point_at(s)]) if self.moving else np.array([self.xy_ref])
+        here = np.array([self.position(t)])
         return np.vstack([here, self.path[i:]]) if i < len(self.path) else here
 
     def time_to_goal(self) -> float:
@@ -124,7 +137,13 @@ class Robot:
     def freeze(self, now: float) -> None:
         """Advance the analytic state to ``now``, logging the path vertices passed."""
         dt = now - self.t_ref
-        if self.moving and self.path is not None:
+        if self.driven and self.moving and self.path is not None:
+            if dt > 0:
+                x = self.position(now)
+                self.distance_m += math.hypot(x[0] - self.xy_ref[0], x[1] - self.xy_ref[1])
+                self.xy_ref = x
+                self.s_ref = self._project(x)
+        elif self.moving and self.path is not None:
             s_new = self.arc_at(now)
             lo = int(np.searchsorted(self._cum, self.s_ref, side="right"))
             hi = int(np.searchsorted(self._cum, s_new, side="left"))
@@ -143,6 +162,31 @@ class Robot:
             elif self.halted:
                 self.halt_time_s += dt
         self.t_ref = now
+
+    def _project(self, xy: XY) -> float:
+        """Arc length of the point of the path nearest ``xy``, searched a little behind and
+        some way ahead of the last one (a driven robot leaves its path only locally)."""
+        assert self.path is not None
+        i0 = self._segment(self.s_ref)
+        lo, hi = max(0, i0 - 20), min(len(self.path) - 1, i0 + 200)
+        a = self.path[lo:hi]
+        ab = self.path[lo + 1 : hi + 1] - a
+        p = np.array(xy)
+        len2 = np.einsum("ij,ij->i", ab, ab)
+        w = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+        d = a + w[:, None] * ab - p
+        k = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+        return float(self._cum[lo + k] + w[k] * math.sqrt(len2[k]))
+
+    def drive(self, now: float, vel: XY) -> None:
+        """Hold velocity ``vel`` [m/s] from ``now`` on (a driven robot's control tick)."""
+        self.freeze(now)
+        self.vel = vel
+        if abs(vel[0]) + abs(vel[1]) > 1e-9:
+            # the camera faces the direction of travel (SPEC §3)
+            self.heading_rad = math.atan2(vel[1], vel[0])
+        # the motion process of a driven robot only idles: no need to wake it
+        self._changed(now, wake=False)
 
     def follow(self, now: float, path: FloatArray, goal: str) -> None:
         """Start along ``path`` (N, 2), whose first point is the robot's position."""
@@ -166,6 +210,7 @@ class Robot:
     def clear(self, now: float) -> None:
         """Drop the goal and stand still."""
         self.freeze(now)
+        self.vel = (0.0, 0.0)
         self.path = None
         self._set_goal(None, now)
         self.halted = False
@@ -176,6 +221,7 @@ class Robot:
         self.freeze(now)
         if stopped and not self.stopped:
             self.stops += 1
+            self.vel = (0.0, 0.0)
         self.stopped = stopped
         self._changed(now)
 
@@ -188,6 +234,7 @@ class Robot:
     def kill(self, now: float) -> None:
         """The robot fails: it stops where it is, for good."""
         self.freeze(now)
+        self.vel = (0.0, 0.0)
         self.dead = True
         self.path = None
         self._set_goal(None, now)
@@ -200,12 +247,14 @@ class Robot:
         self.freeze(now)
         if halted:
             self.halts += 1
+            self.vel = (0.0, 0.0)
         self.halted = halted
         self._changed(now)
 
     def arrive(self, now: float) -> str | None:
         """Finish the current path; returns the goal reached."""
         self.freeze(now)
+        self.vel = (0.0, 0.0)
         self.s_ref = self.length
         if self.path is not None:
             end = self.path[-1]
@@ -224,9 +273,11 @@ class Robot:
         self.log_moving.append(moving_after)
         self.log_holding.append(self.goal is not None)
 
-    def _changed(self, now: float) -> None:
+    def _changed(self, now: float, wake: bool = True) -> None:
         self._log(now, self.xy_ref, self.moving)
         proc = self.proc
+        if not wake:
+            return
         if proc is None or not proc.is_alive or self._interrupt_pending:
             return
         if proc.env.active_process is proc:
@@ -260,7 +311,9 @@ def motion_process(
     """Move ``robot``: sleep until arrival or until a command interrupts."""
     while not robot.dead:
         try:
-            if robot.moving:
+            if robot.driven:
+                yield env.event()  # its control process drives it and completes arrivals
+            elif robot.moving:
                 yield env.timeout(robot.time_to_goal())
                 goal = robot.arrive(env.now)
                 on_arrival(robot, goal)

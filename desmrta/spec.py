@@ -117,6 +117,13 @@ class RatesSpec:
     planning_hz: float = spec_field(
         2.0, gt=0.0, le=MAX_RATE_HZ, doc="planning step rate (the paper's k)", why=RATES
     )
+    control_hz: float = spec_field(
+        10.0,
+        gt=0.0,
+        le=MAX_RATE_HZ,
+        doc="control rate of a navigation model that steers (fmm-dwa's DWA)",
+        why=RATES,
+    )
     metric_step_s: float = spec_field(
         0.032,
         ge=MIN_STEP_S,

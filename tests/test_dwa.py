@@ -1,0 +1,198 @@
+"""The ``fmm-dwa`` navigation model: free space, goals reached, people passed or waited for."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import shapely
+
+from desmrta import LocalView, NavigationSpec, default_registries
+from desmrta.api import prepare, run_scenario
+from desmrta.spec import TrackingSpec
+from desmrta.testing.tiny import map_text
+from desmrta.tracking import make_tracker
+
+ROOT = Path(__file__).resolve().parent.parent
+IPOL = ROOT / "worlds" / "ipol"
+HOSPITAL = ROOT / "worlds" / "aws-hospital"
+ROBOT_R = 0.325
+PERSON_R = 0.25
+#: the done-when clearance: robot radius + person radius + 0.2 m between centres
+PASS_CLEARANCE_M = ROBOT_R + PERSON_R + 0.2
+
+
+def _poses(trace: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [e for e in trace if e["kind"] == "poses"]
+
+
+def _closest_person(trace: list[dict[str, Any]]) -> float:
+    best = math.inf
+    for e in _poses(trace):
+        for xy in e["robots"].values():
+            for h in e["humans"].values():
+                best = min(best, math.dist(xy, h))
+    return best
+
+
+def _drive(nav: Any, goal: str, start: tuple[float, float], limit_s: float) -> np.ndarray:
+    """The DWA's own loop, without the kernel: hold each command one period, no people."""
+    period = 0.1
+    xy = np.array(start, dtype=float)
+    vel = np.zeros(2)
+    tracker = make_tracker(TrackingSpec())
+    none = np.zeros((0, 2))
+    out = [xy.copy()]
+    t = 0.0
+    path = nav.path(goal, start)
+    while t < limit_s:
+        # the rest of the global path from the nearest waypoint on (as the robot projects)
+        i = int(np.argmin(np.hypot(*(path - xy).T)))
+        rest = np.vstack([xy[None], path[i + 1 :]]) if i + 1 < len(path) else xy[None]
+        view = LocalView(t, "r", xy, vel, 0.5, goal, rest, none, none, tracker, period)
+        cmd = nav.command(view)
+        if cmd is None:
+            return np.array(out)
+        vel = np.array(cmd)
+        xy = xy + vel * period
+        out.append(xy.copy())
+        t += period
+    raise AssertionError(f"no arrival at {goal} from {start} within {limit_s} s")
+
+
+@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
+def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -> None:
+    """Random starts and goals on the shipped maps: every goal the empty-map FMM reaches,
+    the DWA reaches too, and its centre never comes closer to a wall than its radius."""
+    regs = default_registries()
+    scenario_file = next(iter(sorted(world_dir.glob("*.toml"))))
+    if world_dir == HOSPITAL:
+        scenario_file = world_dir / "delivery.toml"
+    scenario, _ = prepare(scenario_file)
+    world = scenario.world
+    spec = NavigationSpec()
+    rng = np.random.default_rng(13)
+    fmm = regs.navigation.get("fmm").build(None, world, {}, spec)
+    grid = fmm.grid
+    rows, cols = np.nonzero(grid.navigable)
+    cells = rng.choice(len(rows), size=12, replace=False)
+    pts = [
+        (
+            grid.origin[0] + (cols[k] + 0.5) * grid.resolution_m,
+            grid.origin[1] + (rows[k] + 0.5) * grid.resolution_m,
+        )
+        for k in cells
+    ]
+    goals = {f"g{i}": pts[i] for i in range(0, len(pts), 2)}
+    dwa = regs.navigation.get("fmm-dwa").build(None, world, goals, spec)
+    fmm = regs.navigation.get("fmm").build(None, world, goals, spec)
+    reached = 0
+    for i in range(0, len(pts), 2):
+        goal, start = f"g{i}", pts[i + 1]
+        d = fmm.distance(goal, start)
+        if not math.isfinite(d):
+            continue
+        track = _drive(dwa, goal, start, limit_s=4.0 * d / 0.5 + 20.0)
+        to_wall = shapely.distance(world.obstacles, shapely.points(track))
+        assert to_wall.min() >= ROBOT_R, f"{goal} from {start}: {to_wall.min():.3f} m to a wall"
+        assert shapely.contains_xy(world.free, track[:, 0], track[:, 1]).all()
+        assert math.dist(track[-1], goals[goal]) <= 0.4
+        reached += 1
+    assert reached >= 3  # the sweep must test something
+
+
+def test_person_standing_mid_corridor_is_passed() -> None:
+    """S-blocked: the robot goes round her, keeping 0.775 m between centres (two seeds per
+    strategy here; ten each in the slow test)."""
+    for strategy in ("non-adaptive", "arbr"):
+        for seed in (0, 1):
+            out = run_scenario(
+                IPOL / "s-blocked.toml",
+                strategy=strategy,
+                seed=seed,
+                overrides=["trace.pose_step_s=0.05"],
+            )
+            rec = out.record
+            assert rec["finished"], (strategy, seed)
+            assert not rec["invariants"]["deadlock"]
+            assert _closest_person(out.trace) >= PASS_CLEARANCE_M - 0.005, (strategy, seed)
+
+
+def test_fmm_halts_for_good_where_dwa_passes() -> None:
+    """The comparison the scenario exists for: the halt-only rule deadlocks there."""
+    out = run_scenario(
+        IPOL / "s-blocked.toml",
+        seed=0,
+        overrides=['navigation.model="fmm"', "invariants.deadlock_window_s=20"],
+    )
+    assert out.record["invariants"]["deadlock"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["non-adaptive", "arbr"])
+def test_person_standing_mid_corridor_is_passed_ten_seeds(strategy: str) -> None:
+    for seed in range(10):
+        out = run_scenario(
+            IPOL / "s-blocked.toml",
+            strategy=strategy,
+            seed=seed,
+            overrides=["trace.pose_step_s=0.05"],
+        )
+        assert out.record["finished"], seed
+        assert _closest_person(out.trace) >= PASS_CLEARANCE_M - 0.005, seed
+
+
+NARROW = """
+name = "narrow"
+world = "."
+strategy = "greedy"
+perception = "global"
+time_limit_s = 120.0
+seed = 0
+
+[navigation]
+model = "fmm-dwa"
+
+[invariants]
+deadlock_window_s = 15.0
+
+[trace]
+pose_step_s = 0.05
+
+[[robots]]
+id = "robot1"
+start = "dock_a"
+
+[[tasks]]
+id = "task3"
+location = "task3"
+
+[[humans]]
+id = "blocker"
+dynamics = "S"
+route = [[4.0, 4.1]]
+"""
+
+
+def test_too_narrow_to_pass_the_robot_waits_and_the_run_says_so(tmp_path: Path) -> None:
+    """A person standing in the tiny world's 1.8 m gap leaves no way through (0.9 m each
+    side; the robot needs 0.375 from the wall and 0.775 from her): the robot waits in front
+    of her, never touching her, never creeping back and forth, and the run ends as a
+    reported deadlock naming the halted robot and its goal."""
+    (tmp_path / "map.geojson").write_text(map_text(), encoding="utf-8")
+    path = tmp_path / "narrow.toml"
+    path.write_text(NARROW, encoding="utf-8")
+    out = run_scenario(path)
+    rec = out.record
+    inv = rec["invariants"]
+    assert not rec["finished"]
+    assert inv["deadlock"] and not inv["livelock"]
+    (robot,) = rec["invariant_details"]["deadlock"]["robots"]
+    assert robot["halted"] and robot["goal"] == "task3"
+    assert _closest_person(out.trace) >= PASS_CLEARANCE_M - 0.005
+    end = out.trace[-1]["t"]
+    last = np.array([e["robots"]["robot1"] for e in _poses(out.trace) if e["t"] > end - 10.0])
+    assert np.ptp(last, axis=0).max() < 0.01
