@@ -230,6 +230,39 @@ def bench_runs(quick: bool) -> list[dict[str, Any]]:
     return out
 
 
+def bench_navigation(quick: bool) -> dict[str, Any]:
+    """W-2-12-1 under ``fmm`` (halt only, the reference) and ``fmm-dwa`` (a DWA tick per
+    robot at 10 Hz), same seeds and codes, in one run: the ratio is what issue 13 gates on
+    (≤ 2×)."""
+    from desmrta.api import run_scenario
+
+    path = ROOT / "worlds" / "ipol" / "w-2-12-1.toml"
+    seeds = range(2 if quick else 5)
+    codes = [("non-adaptive", "global"), ("arbr", "conic")]
+    out: dict[str, Any] = {"scenario": str(path.relative_to(ROOT))}
+    for model in ("fmm", "fmm-dwa"):
+        over = [f'navigation.model="{model}"']
+        walls, sims = [], []
+        for strategy, perception in codes:
+            run_scenario(path, strategy=strategy, perception=perception, overrides=over)
+            for seed in seeds:
+                t0 = time.perf_counter()
+                o = run_scenario(
+                    path, strategy=strategy, perception=perception, seed=seed, overrides=over
+                )
+                walls.append(time.perf_counter() - t0)
+                sims.append(o.record["sim_time_s"])
+        out[model] = {
+            "wall_ms": statistics.median(walls) * 1e3,
+            "sim_s": statistics.median(sims),
+            "wall_per_sim_s_ms": 1e3 * sum(walls) / sum(sims),
+        }
+    out["ratio"] = out["fmm-dwa"]["wall_ms"] / out["fmm"]["wall_ms"]
+    # per simulated second: fmm-dwa's missions differ in length (detours, no halts)
+    out["ratio_per_sim_s"] = out["fmm-dwa"]["wall_per_sim_s_ms"] / out["fmm"]["wall_per_sim_s_ms"]
+    return out
+
+
 def bench_study(quick: bool) -> list[dict[str, Any]]:
     from desmrta.study.runner import run_study
 
@@ -370,6 +403,26 @@ def markdown(res: dict[str, Any]) -> str:
             f"| {row['scenario']} | {row['strategy']} | {row['perception']} | "
             f"{row['wall_ms']:.0f} | {row['sim_s']:.1f} | {row['real_time_factor']:.0f}× |"
         )
+    nv = res.get("navigation")
+    if nv:
+        lines += [
+            "",
+            f"## Navigation models ({nv['scenario']}, same seeds and codes)",
+            "",
+            "| navigation | median wall [ms] | simulated [s] | wall per simulated s [ms] |",
+            "|---|---|---|---|",
+        ]
+        for model in ("fmm", "fmm-dwa"):
+            row = nv[model]
+            lines.append(
+                f"| {model} | {row['wall_ms']:.0f} | {row['sim_s']:.1f} | "
+                f"{row['wall_per_sim_s_ms']:.1f} |"
+            )
+        lines += [
+            "",
+            f"fmm-dwa against fmm measured in this run: {nv['ratio']:.2f}× the median wall "
+            f"time, {nv['ratio_per_sim_s']:.2f}× per simulated second (issue 13's bound: 2×).",
+        ]
     lines += [
         "",
         "## Study throughput (`studies/paper-arenas.toml`)",
@@ -410,6 +463,7 @@ def main(argv: list[str] | None = None) -> int:
     res["fmm"] = bench_fmm(args.quick)
     res["event_loop"] = bench_event_loop(args.quick)
     res["runs"] = bench_runs(args.quick)
+    res["navigation"] = bench_navigation(args.quick)
     res["study"] = bench_study(args.quick)
     if not args.quick:
         res["ceiling"] = bench_ceiling(args.quick)
