@@ -57,7 +57,7 @@ CASES = [
     bad("unknown-top-key", "strategi", "unknown key 'strategi'; did you mean 'strategy'"),
     bad("unknown-table-key", "comms.latency", "unknown key 'latency'; did you mean 'latency_s'"),
     bad("bad-delay", "humans[0].start_delay_s.hi", "unknown key 'hi'; did you mean 'high'?"),
-    bad("unknown-params", "params.fmmm", "unknown plugin 'fmmm'; did you mean 'fmm'?"),
+    bad("unknown-params", "params.fmmm", "unknown plugin 'fmmm'; did you mean 'fmm'"),
     # wrong types
     bad("wrong-type-speed", "robots[0].speed_mps", "expected a number > 0 and ≤ 5, found 'fast'"),
     bad("wrong-type-tasks", "tasks", "expected an array of tables", "found 'task_a'"),
