@@ -293,6 +293,11 @@ class TrackerView(Protocol):
         """:meth:`predict` with the covariances as their entries (xx, xy, yy), each (N, T)."""
         ...
 
+    def cv_state(self) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """The constant-velocity filter's means (N, 4), covariances (N, 4, 4), their times
+        (N,) and process noise q."""
+        ...
+
     def speeds(self) -> FloatArray:
         """Estimated speed of each track [m/s] (N,)."""
         ...

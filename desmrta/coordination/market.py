@@ -105,6 +105,9 @@ class Market(ActiveCoordination):
                 social,
                 speeds,
                 impact_level=shape.cutoff / shape.amplitude,
+                compiled_state=(
+                    tracker.cv_state() if agent.market.risk_backend == "numba" else None
+                ),
             )
         else:
             n = len(reachable)

@@ -80,6 +80,7 @@ def path_risks(
     speeds: FloatArray,
     *,
     impact_level: float,
+    compiled_state: tuple[FloatArray, FloatArray, FloatArray, float] | None = None,
 ) -> PathRisk:
     """Risk of each path (eq. 2), vectorised over paths × waypoints × people.
 
@@ -93,6 +94,10 @@ def path_risks(
         impact_level: a person impacts a path when its overlap at one waypoint reaches
             this (the paper's "γ_h > 0", which a full Gaussian always meets: the costmap's
             cutoff over its peak gives it a meaning, docs/model.md).
+        compiled_state: the tracks' constant-velocity state (a tracker's ``cv_state()``):
+            given, the prediction and overlaps run as one compiled loop
+            (:mod:`desmrta.coordination.risk_compiled`, ``market.risk_backend = "numba"``)
+            and ``predict`` is not called.
     """
     n_paths = len(paths)
     n_h = len(speeds)
@@ -106,6 +111,11 @@ def path_risks(
     counts = np.array([len(p) for p in paths])
     pts = np.concatenate(paths)
     ts = np.concatenate(times)
+    if compiled_state is not None:
+        from desmrta.coordination.risk_compiled import overlaps
+
+        per_human, peak = overlaps(counts, pts, ts, compiled_state, social_cov)
+        return _summary(per_human, peak, speeds, impact_level)
     means, covs = predict(ts)  # type: ignore[operator]
     overlap = gaussian_overlap(pts, means, covs, social_cov)  # (N, W_total)
     starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
@@ -117,6 +127,13 @@ def path_risks(
     if nonempty.any():
         per_human[nonempty] = np.add.reduceat(overlap, starts[nonempty], axis=1).T  # (P, N)
         peak[nonempty] = np.maximum.reduceat(overlap, starts[nonempty], axis=1).T
+    return _summary(per_human, peak, speeds, impact_level)
+
+
+def _summary(
+    per_human: FloatArray, peak: FloatArray, speeds: FloatArray, impact_level: float
+) -> PathRisk:
+    """γ, σ and impacts from each (path, person)'s summed and largest overlap (P, N)."""
     gamma = per_human.sum(axis=1)
     impacts = peak >= impact_level
     sigma = np.where(impacts, speeds[None, :], 0.0).max(axis=1)

@@ -263,6 +263,11 @@ class Tracker:
         yy = p[..., 1, 1] + dt * (p[..., 1, 3] + p[..., 3, 1]) + dt * dt * p[..., 3, 3] + q
         return mean, (xx, xy, yy)
 
+    def cv_state(self) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """The constant-velocity filter's state: means (N, 4), covariances (N, 4, 4), their
+        times (N,) and the process noise q; what a compiled predictor needs."""
+        return self.x, self.p, self.t, self.q
+
     def speeds(self) -> FloatArray:
         """Estimated speed of each track (N,)."""
         return np.hypot(self.x[:, 2], self.x[:, 3])

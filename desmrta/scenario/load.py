@@ -106,6 +106,7 @@ def _load(file: Path, raw: dict[str, Any], registries: Registries) -> Scenario:
     if not spec.name:
         spec = replace(spec, name=file.stem)
     _check_plugins(spec, registries, file)
+    _check_backends(spec, file)
     params = _plugin_params(spec, registries, file)
     world = load_world(_resolve_world_path(spec.world, file), registries, file=file, field="world")
     _check_ids(spec, file)
@@ -122,6 +123,20 @@ def _load(file: Path, raw: dict[str, Any], registries: Registries) -> Scenario:
     humans = tuple(_resolve_human(world, spec, i, file, graphs) for i in range(len(spec.humans)))
     _check_faults(spec, file)
     return Scenario(spec, file, world, starts, tasks, humans, params)
+
+
+def _check_backends(spec: ScenarioSpec, file: Path) -> None:
+    """An optional compiled backend that is not installed is the user's to fix, here."""
+    from desmrta.coordination.risk_compiled import available
+
+    if spec.market.risk_backend == "numba" and not available():
+        raise SpecError(
+            file=file,
+            field="market.risk_backend",
+            expected='"numpy", or "numba" with numba installed',
+            found="numba",
+            hint='numba (a dependency of desmrta) does not import: reinstall it, or use "numpy"',
+        )
 
 
 def _blame_option(exc: UserError, file: Path, sources: Mapping[str, str]) -> None:

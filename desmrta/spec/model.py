@@ -219,6 +219,11 @@ class MarketSpec:
         ge=0,
         doc="risk for the plan's tasks and the nearest others, this many (0: all)",
     )
+    risk_backend: Literal["numpy", "numba"] = spec_field(
+        "numpy",
+        doc="numpy: vectorised passes (the reference); numba: one compiled loop, equal to "
+        "~1e-13 relative, twice as fast for a hospital fleet",
+    )
 
 
 @dataclass(frozen=True)

@@ -165,6 +165,10 @@ def scenario(robots: int, rng: np.random.Generator) -> str:
         'perception = "conic"',
         f"time_limit_s = {TIME_LIMIT_S}",
         "",
+        "# the risk of eq. 2 as one compiled loop: the same model, half the time of a run",
+        "[market]",
+        'risk_backend = "numba"',
+        "",
     ]
     for i, at in enumerate(robot_at):
         out += ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
