@@ -85,6 +85,7 @@ class Tracker:
         # bounded: strategies that never read events must not grow memory
         self.events: deque[tuple[float, str, str]] = deque(maxlen=4096)
         self.late_measurements = 0
+        self._received: list[Mapping[str, Any]] = []
 
     # -- updates ------------------------------------------------------------------------
 
@@ -124,6 +125,35 @@ class Tracker:
         ids = payload.get("ids", [])
         if ids:
             self.update(float(payload["t_obs"]), ids, np.asarray(payload["xy"]), direct=False)
+
+    def receive_shared(self, payload: Mapping[str, Any]) -> None:
+        """Keep a teammate's ``detections`` message for :meth:`fuse_received`
+        (``tracking.fuse_shared = "per_tick"``)."""
+        if payload.get("ids"):
+            self._received.append(payload)
+
+    def fuse_received(self) -> None:
+        """Fuse the detections kept since the last call, in as few batched updates as the
+        measurements allow: by observation time, oldest first, and within one time in
+        rounds of distinct people, each person's measurements in the order they arrived
+        (so a track sees the measurements a message-by-message fusion would, in order)."""
+        if not self._received:
+            return
+        # per observation time: rounds of (person, position), and how many each person has
+        by_time: dict[float, tuple[list[list[tuple[str, Any]]], dict[str, int]]] = {}
+        for payload in self._received:
+            rounds, count = by_time.setdefault(float(payload["t_obs"]), ([], {}))
+            for pid, xy in zip(payload["ids"], payload["xy"], strict=True):
+                k = count.get(pid, 0)
+                count[pid] = k + 1
+                if k == len(rounds):
+                    rounds.append([])
+                rounds[k].append((pid, xy))
+        self._received.clear()
+        for t_obs in sorted(by_time):
+            for r in by_time[t_obs][0]:
+                ids = [pid for pid, _ in r]
+                self.update(t_obs, ids, np.array([xy for _, xy in r]), direct=False)
 
     def prune(self, now: float) -> list[str]:
         """Drop tracks unseen for longer than the lost time-out; returns the dropped ids."""

@@ -181,6 +181,8 @@ def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
 
 
 def _inbox(run: Run, i: int) -> Callable[[Any], None]:
+    per_tick = run.spec.tracking.fuse_shared == "per_tick"
+
     def deliver(message: Any) -> None:
         if run.robots[i].dead:
             return
@@ -191,8 +193,12 @@ def _inbox(run: Run, i: int) -> Callable[[Any], None]:
         if message.kind == "failed":
             agent.announced_dead.add(message.src)
         if message.kind == "detections":
-            # shared detections feed the tracker, then the strategy sees the message too
-            run.agents[i].tracker.update_shared(message.payload, run.env.now)
+            # shared detections feed the tracker (now, or at the next perception tick),
+            # then the strategy sees the message too
+            if per_tick:
+                agent.tracker.receive_shared(message.payload)
+            else:
+                agent.tracker.update_shared(message.payload, run.env.now)
         run.call(i, "on_message", message)
 
     return deliver
@@ -235,6 +241,8 @@ def perception_process(env: simpy.Environment, run: Run, i: int) -> Generator[An
     ids = np.array(crowd.ids, dtype=object)
     while not robot.dead:
         now = float(env.now)
+        # what teammates shared since the last tick, before this tick's own detections
+        agent.tracker.fuse_received()
         if crowd.n:
             humans = crowd.positions(now)
             xy = np.array(robot.position(now))

@@ -196,6 +196,12 @@ class TrackingSpec:
         doc="a track counts as moving when its speed is non-zero at this confidence "
         "(v̂ᵀ P_v⁻¹ v̂ ≥ the χ²₂ quantile): the speed σ reads, and ARBR's static people",
     )
+    fuse_shared: Literal["on_arrival", "per_tick"] = spec_field(
+        "on_arrival",
+        doc="on_arrival: a teammate's detections are fused the moment they arrive; "
+        "per_tick: kept until the robot's next perception tick and fused there, all of a "
+        "tick's in one batched update (a fleet's R − 1 messages per tick), oldest first",
+    )
     backend: Literal["batched", "filterpy"] = spec_field(
         "batched",
         doc="batched: all people in a few numpy products; filterpy: one "

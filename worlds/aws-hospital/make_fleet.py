@@ -169,6 +169,10 @@ def scenario(robots: int, rng: np.random.Generator) -> str:
         "[market]",
         'risk_backend = "numba"',
         "",
+        "# a tick's shared detections (31 teammates' messages) in one batched update",
+        "[tracking]",
+        'fuse_shared = "per_tick"',
+        "",
     ]
     for i, at in enumerate(robot_at):
         out += ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
