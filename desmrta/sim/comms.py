@@ -53,16 +53,24 @@ class MessageBus:
             raise KeyError(f"no robot {dst!r} on the bus")
         if src in self.dead:
             return  # a dead robot says nothing (its processes are stopping)
+        fate = self._fate(src, dst, kind, payload)
+        if fate is not None:
+            self.env.process(_delivery(self.env, fate[0], self, [fate[1]]))
+
+    def _fate(
+        self, src: str, dst: str, kind: str, payload: Mapping[str, Any]
+    ) -> tuple[float, Message] | None:
+        """Count a message and draw what happens to it: its latency, or ``None`` if lost."""
         msg = Message(kind, src, dst, self.env.now, payload)
         self.sent += 1
         self.by_kind[kind] = self.by_kind.get(kind, 0) + 1
         if self.spec.loss_probability > 0 and self.rng.random() < self.spec.loss_probability:
             self.lost += 1
-            return
+            return None
         if self._split(src, dst):
             self.lost += 1
             self.partitioned += 1
-            return
+            return None
         latency = self._latency()
         lat = self.faults.latency
         if lat is not None and not lat.reorder:
@@ -70,13 +78,26 @@ class MessageBus:
             arrival = max(self.env.now + latency, self._last_arrival.get(link, 0.0))
             self._last_arrival[link] = arrival
             latency = arrival - self.env.now
-        self.env.process(_delivery(self.env, latency, self, msg))
+        return latency, msg
 
     def broadcast(self, src: str, kind: str, payload: Mapping[str, Any]) -> None:
-        """Send to every other robot (each copy is delayed or lost independently)."""
+        """Send to every other robot (each copy is delayed or lost independently).
+
+        The copies that arrive at the same time (all of them, under a fixed latency) are
+        one event that delivers them in the robots' order: a fleet's R − 1 messages a tick
+        cost one process, not R − 1. Each copy's fate is drawn as a send's would be, in
+        the same order, so the deliveries are the ones R − 1 sends make.
+        """
+        if src in self.dead:
+            return
+        groups: dict[float, list[Message]] = {}
         for dst in self._inboxes:
             if dst != src:
-                self.send(src, dst, kind, payload)
+                fate = self._fate(src, dst, kind, payload)
+                if fate is not None:
+                    groups.setdefault(fate[0], []).append(fate[1])
+        for latency, msgs in groups.items():
+            self.env.process(_delivery(self.env, latency, self, msgs))
 
     def _deliver(self, msg: Message) -> None:
         if msg.dst in self.dead:
@@ -109,7 +130,8 @@ class MessageBus:
 
 
 def _delivery(
-    env: simpy.Environment, latency_s: float, bus: MessageBus, msg: Message
+    env: simpy.Environment, latency_s: float, bus: MessageBus, msgs: list[Message]
 ) -> Generator[simpy.Event, None, None]:
     yield env.timeout(latency_s)
-    bus._deliver(msg)
+    for msg in msgs:
+        bus._deliver(msg)
