@@ -99,7 +99,13 @@ class Navigator(Protocol):
 
 
 class NavigationModel(Factory, Protocol):
-    """Builds a :class:`Navigator` for one world and set of goals."""
+    """Builds a :class:`Navigator` for one world and set of goals.
+
+    ``build`` may also declare a keyword-only ``fields`` argument: it then receives the
+    session's :class:`desmrta.maps.FieldCache` (distance fields kept across runs, and on
+    disk when the session has a cache folder). A model that does not declare it is called
+    without it.
+    """
 
     def build(
         self,

@@ -389,12 +389,22 @@ def test_cache_disk_round_trip(room_grid: OccupancyGrid, tmp_path: Path) -> None
 def test_cache_without_a_directory_writes_nothing(
     room_grid: OccupancyGrid, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setenv("DESMRTA_CACHE_DIR", "")
+    # the folder is the session's choice: the cache itself never reads the environment
+    monkeypatch.setenv("DESMRTA_CACHE_DIR", str(tmp_path))
     cache = FieldCache()
     assert cache.directory is None
     cache.get(room_grid, (8.0, 3.0))
-    monkeypatch.setenv("DESMRTA_CACHE_DIR", str(tmp_path))
-    assert FieldCache().directory == tmp_path / "fields"
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_cache_folder_is_read_from_the_environment_at_the_boundary(tmp_path: Path) -> None:
+    from desmrta.scenario.caches import Caches, cache_dir_from_env
+
+    assert cache_dir_from_env({"DESMRTA_CACHE_DIR": ""}) is None
+    assert cache_dir_from_env({"DESMRTA_CACHE_DIR": str(tmp_path)}) == tmp_path
+    assert cache_dir_from_env({}) == Path.home() / ".cache" / "desmrta"
+    assert Caches(tmp_path).fields.directory == tmp_path / "fields"
+    assert Caches(None).fields.directory is None
 
 
 def _save(array: np.ndarray) -> bytes:

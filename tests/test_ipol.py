@@ -170,7 +170,7 @@ def robot_paths(ctx: RunContext) -> list[LineString]:
 def test_people_walk_on_or_across_the_robots_routes(name: str) -> None:
     ctx = context(name)
     paths = shapely.union_all(robot_paths(ctx))
-    gaps = [paths.distance(LineString(h.route_xy)) for h in ctx.scenario.humans]
+    gaps = [paths.distance(LineString(h.route_xy)) for h in ctx.humans]
     # everybody's way comes within the personal space of a robot's way; most cross one
     assert max(gaps) < SOCIAL_RADIUS_M
     assert sum(g < 1e-9 for g in gaps) >= len(gaps) / 2

@@ -20,6 +20,7 @@ from desmrta.maps import navgraph
 from desmrta.plugins import default_registries
 from desmrta.rng import Streams
 from desmrta.scenario.load import Scenario, load_scenario
+from desmrta.sim.context import build_context
 from desmrta.spec.world import Spot, World
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,7 +198,7 @@ def test_a_graph_route_names_places_and_walks_through_the_doors(
     tmp_path: Path, ipol: World, ipol_graph: nx.Graph
 ) -> None:
     s = scenario(tmp_path, 'routing = "graph"\nroute = ["room3", "nurses_station"]')
-    (h,) = s.humans
+    (h,) = s.people
     walked = navgraph.route_between(ipol_graph, "room3", "nurses_station")
     assert h.route_xy == tuple(navgraph.positions(ipol_graph, walked))
     assert h.route_xy[0] == ipol_graph.nodes["room3"]["xy"]
@@ -212,7 +213,7 @@ def test_a_straight_route_through_walls_is_refused_where_a_graph_route_is_not(
     with pytest.raises(UserError, match="every straight leg"):
         scenario(tmp_path, 'route = ["bed3", "bed14"]')
     assert (
-        len(scenario(tmp_path, 'routing = "graph"\nroute = ["bed3", "bed14"]').humans[0].route_xy)
+        len(scenario(tmp_path, 'routing = "graph"\nroute = ["bed3", "bed14"]').people[0].route_xy)
         > 2
     )
 
@@ -223,7 +224,7 @@ def test_pauses_and_cycles_follow_the_stops_of_the_expanded_route(tmp_path: Path
         'routing = "graph"\ndynamics = "A"\ncycles = 3\n'
         'route = ["room3", "room11", "room12"]\npauses_s = [1.0, 2.0, 3.0]',
     )
-    (h,) = s.humans
+    (h,) = s.people
     g = navgraph.build_graph(s.world)
     walked, at = navgraph.expand(g, ["room3", "room11", "room12"])
     assert len(h.route_xy) == len(walked)
@@ -238,20 +239,52 @@ def test_pauses_and_cycles_follow_the_stops_of_the_expanded_route(tmp_path: Path
 
 def test_coordinates_join_a_graph_route(tmp_path: Path) -> None:
     s = scenario(tmp_path, 'routing = "graph"\nroute = [[9.0, 7.5], "room14"]')
-    (h,) = s.humans
+    (h,) = s.people
     assert h.route_xy[0] == (9.0, 7.5)
     assert h.route_xy[-1] == navgraph.build_graph(s.world).nodes["room14"]["xy"]
 
 
+def _walked(s: Scenario) -> tuple[tuple[float, float], ...]:
+    """The route the first person walks in the run of ``s``'s seed."""
+    return s.humans_for(Streams(s.spec.seed))[0].route_xy
+
+
 def test_random_stops_draw_from_the_persons_route_stream(tmp_path: Path, ipol: World) -> None:
     text = 'routing = "graph"\nroute = []\nrandom_stops = 4'
-    one = scenario(tmp_path, text, seed=1).humans[0].route_xy
-    assert one == scenario(tmp_path, text, seed=1).humans[0].route_xy
-    assert one != scenario(tmp_path, text, seed=2).humans[0].route_xy
+    one = _walked(scenario(tmp_path, text, seed=1))
+    assert one == _walked(scenario(tmp_path, text, seed=1))
+    assert one != _walked(scenario(tmp_path, text, seed=2))
     g = navgraph.build_graph(ipol)
     stops = navgraph.random_route(g, Streams(1).get("route/h"), 4)
     walked, _ = navgraph.expand(g, stops)
     assert one == tuple(navgraph.positions(g, walked))
+
+
+def test_a_parsed_scenario_draws_each_seeds_route_in_the_run_context(tmp_path: Path) -> None:
+    text = 'routing = "graph"\nroute = []\nrandom_stops = 3\npauses_s = [1.0, 2.0]'
+    parsed = scenario(tmp_path, text)
+    (plan,) = parsed.people
+    assert plan.draw is not None and plan.route_xy == ()  # nothing drawn while parsing
+    for seed in (1, 2, 7):
+        ctx = build_context(parsed, default_registries(), seed=seed)
+        loaded = scenario(tmp_path, text, seed=seed)
+        assert ctx.scenario.spec.seed == seed
+        assert ctx.humans == loaded.humans_for(Streams(seed))
+        # the pauses are restated for the drawn route's waypoints
+        assert len(ctx.humans[0].spec.pauses_s) == len(ctx.humans[0].route_xy)
+        assert sum(ctx.humans[0].spec.pauses_s) == 3.0
+
+
+def test_a_world_with_no_two_connected_places_is_refused_before_any_seed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def lonely(graph: nx.Graph, kinds: object = ()) -> list[str]:
+        raise ValueError("fewer than two connected places of kinds ['room']")
+
+    monkeypatch.setattr(navgraph, "route_places", lonely)
+    with pytest.raises(UserError, match="cannot draw a random route") as info:
+        scenario(tmp_path, 'routing = "graph"\nroute = []\nrandom_stops = 3')
+    assert info.value.field == "humans[0].random_stops"
 
 
 @pytest.mark.parametrize(

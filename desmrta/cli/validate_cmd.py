@@ -6,9 +6,8 @@ from pathlib import Path
 
 import click
 
-from desmrta.api import dumps_record, prepare
+from desmrta.api import dumps_record, session_for
 from desmrta.cli.plugin_warnings import loaded_registries
-from desmrta.sim.context import build_context
 
 
 @click.command()
@@ -25,14 +24,10 @@ def validate(
     as_json: bool,
 ) -> None:
     """Check FILE: fields, world, spots, clearance and reachability of every task."""
-    scenario, regs = prepare(
-        file,
-        strategy=strategy,
-        perception=perception,
-        overrides=overrides,
-        registries=loaded_registries(),
-    )
-    ctx = build_context(scenario, regs)
+    session = session_for(loaded_registries())
+    scenario = session.load(file, strategy=strategy, perception=perception, overrides=overrides)
+    # the run's context, as `desmrta run` builds it: random routes drawn for the seed
+    ctx = session.context(scenario)
     s = scenario.spec
     if as_json:
         click.echo(

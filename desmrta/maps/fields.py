@@ -294,20 +294,15 @@ def resample(polyline: FloatArray, spacing_m: float) -> FloatArray:
 class FieldCache:
     """Distance fields by (grid, goal): an in-memory LRU in front of an on-disk store.
 
-    The disk store lives in ``$DESMRTA_CACHE_DIR`` (default ``~/.cache/desmrta``); set it to
-    an empty string to keep fields in memory only. Files are written atomically, so workers
-    of a study can share the store.
+    The disk store is ``directory/fields`` (``None``: fields are kept in memory only); the
+    session that owns the cache chooses the folder (``DESMRTA_CACHE_DIR`` is read at the
+    command line, not here). Files are written atomically, so workers of a study can share
+    the store.
     """
 
-    def __init__(self, max_items: int = 256, directory: Path | str | None = "default"):
+    def __init__(self, max_items: int = 256, directory: Path | str | None = None):
         self._mem: OrderedDict[str, DistanceField] = OrderedDict()
         self.max_items = max_items
-        if directory == "default":
-            env = os.environ.get("DESMRTA_CACHE_DIR")
-            if env is None:
-                directory = Path.home() / ".cache" / "desmrta"
-            else:
-                directory = Path(env) if env else None
         self.directory = Path(directory) / "fields" if directory else None
         self.hits = 0
         self.disk_hits = 0

@@ -132,6 +132,24 @@ def random_route(
     """
     if n_stops < 1:
         raise ValueError(f"n_stops must be ≥ 1, got {n_stops}")
+    best = route_places(graph, kinds)
+    stops = [best[int(rng.integers(len(best)))]]
+    while len(stops) < n_stops:
+        # draw among the others: the previous stop's index is skipped
+        k = int(rng.integers(len(best) - 1))
+        prev = best.index(stops[-1])
+        stops.append(best[k + 1 if k >= prev else k])
+    return stops
+
+
+def route_places(graph: nx.Graph, kinds: Iterable[str] = ROUTE_KINDS) -> list[str]:
+    """The places :func:`random_route` draws among: the candidate nodes (of ``kinds``) of
+    the connected part holding the most, sorted by name (ties: the part whose first name
+    sorts first). It depends on the graph only, so a scenario can be checked without a seed.
+
+    Raises:
+        ValueError: fewer than two candidates are connected.
+    """
     wanted = set(kinds)
     best: list[str] = []
     for part in nx.connected_components(graph):
@@ -140,13 +158,7 @@ def random_route(
             best = found
     if len(best) < 2:
         raise ValueError(f"fewer than two connected places of kinds {sorted(wanted)}")
-    stops = [best[int(rng.integers(len(best)))]]
-    while len(stops) < n_stops:
-        # draw among the others: the previous stop's index is skipped
-        k = int(rng.integers(len(best) - 1))
-        prev = best.index(stops[-1])
-        stops.append(best[k + 1 if k >= prev else k])
-    return stops
+    return best
 
 
 def positions(graph: nx.Graph, names: Iterable[str]) -> list[XY]:

@@ -16,6 +16,13 @@ from desmrta.interfaces import ResolvedHuman
 from desmrta.maps import navgraph
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
+from desmrta.scenario.caches import Caches
+from desmrta.scenario.people import (
+    PersonPlan,
+    RouteDraw,
+    restate_for_expansion,
+    route_stream,
+)
 from desmrta.spec.model import Distribution, HumanSpec, Location, ScenarioSpec
 from desmrta.spec.overrides import apply_overrides, override_key
 from desmrta.spec.schema import parse
@@ -28,15 +35,20 @@ XY = tuple[float, float]
 class Scenario:
     """A validated scenario, with its world loaded and every name resolved.
 
+    Nothing in it is drawn at random: one scenario serves every seed (:meth:`with_seed`),
+    and what a run draws (a ``random_stops`` route) is drawn from the run's streams when
+    its context is built (:meth:`humans_for`).
+
     Attributes:
-        spec: the frozen spec, overrides applied.
+        spec: the frozen spec, overrides applied; ``spec.seed`` is the run's default seed.
         file: the scenario file.
         world: the loaded world.
         robot_starts: start position of each robot, in spec order.
         task_xy: location of each task by id.
-        humans: human specs with routes in coordinates. A ``graph`` route is expanded to
-            every place walked through, and its spec's ``pauses_s`` and ``cycles`` are
-            restated for the expanded route (a pause per waypoint, legs between waypoints).
+        people: each person's route in coordinates, or how to draw it. A ``graph`` route is
+            expanded to every place walked through, and its spec's ``pauses_s`` and
+            ``cycles`` are restated for the expanded route (a pause per waypoint, legs
+            between waypoints).
         plugin_params: validated parameter objects by plugin name (``None`` if it takes none).
     """
 
@@ -45,8 +57,20 @@ class Scenario:
     world: World
     robot_starts: tuple[XY, ...]
     task_xy: Mapping[str, XY]
-    humans: tuple[ResolvedHuman, ...]
+    people: tuple[PersonPlan, ...]
     plugin_params: Mapping[str, Any]
+
+    def with_seed(self, seed: int | None) -> Scenario:
+        """The same scenario run with ``seed`` (``None``: the file's)."""
+        if seed is None or seed == self.spec.seed:
+            return self
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise SpecError(file=self.file, field="seed", expected="an integer ≥ 0", found=seed)
+        return replace(self, spec=replace(self.spec, seed=seed))
+
+    def humans_for(self, streams: Streams) -> tuple[ResolvedHuman, ...]:
+        """The people as the run with ``streams`` walks them (random routes drawn)."""
+        return tuple(p.resolve(streams) for p in self.people)
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -72,6 +96,7 @@ def load_scenario(
     strategy: str | None = None,
     perception: str | None = None,
     seed: int | None = None,
+    caches: Caches | None = None,
 ) -> Scenario:
     """Read, override, parse and check a scenario file.
 
@@ -80,6 +105,7 @@ def load_scenario(
         registries: the plugins to resolve names against.
         overrides: ``--set`` strings, applied before validation.
         strategy, perception, seed: CLI choices that replace the file's.
+        caches: the session's worlds and graphs (default: none kept).
 
     Raises:
         UserError: anything wrong with the file, its world or the overrides.
@@ -95,19 +121,21 @@ def load_scenario(
             raw[key] = choice
             sources[key] = f"--{key} {choice}"
     try:
-        return _load(file, raw, registries)
+        return _load(file, raw, registries, caches or Caches())
     except UserError as exc:
         _blame_option(exc, file, sources)
         raise
 
 
-def _load(file: Path, raw: dict[str, Any], registries: Registries) -> Scenario:
+def _load(file: Path, raw: dict[str, Any], registries: Registries, caches: Caches) -> Scenario:
     spec = parse(ScenarioSpec, raw, file=file)
     if not spec.name:
         spec = replace(spec, name=file.stem)
     _check_plugins(spec, registries, file)
     params = _plugin_params(spec, registries, file)
-    world = load_world(_resolve_world_path(spec.world, file), registries, file=file, field="world")
+    world = load_world(
+        resolve_world_path(spec.world, file), registries, file=file, field="world", caches=caches
+    )
     _check_ids(spec, file)
     inflation = spec.navigation.robot_radius_m + spec.navigation.clearance_margin_m
     starts = tuple(
@@ -119,9 +147,11 @@ def _load(file: Path, raw: dict[str, Any], registries: Registries) -> Scenario:
         for i, t in enumerate(spec.tasks)
     }
     graphs: dict[float, nx.Graph] = {}
-    humans = tuple(_resolve_human(world, spec, i, file, graphs) for i in range(len(spec.humans)))
+    people = tuple(
+        _resolve_human(world, spec, i, file, graphs, caches) for i in range(len(spec.humans))
+    )
     _check_faults(spec, file)
-    return Scenario(spec, file, world, starts, tasks, humans, params)
+    return Scenario(spec, file, world, starts, tasks, people, params)
 
 
 def _blame_option(exc: UserError, file: Path, sources: Mapping[str, str]) -> None:
@@ -135,8 +165,19 @@ def _blame_option(exc: UserError, file: Path, sources: Mapping[str, str]) -> Non
             return
 
 
-def load_world(path: Path, registries: Registries, *, file: Path | None, field: str) -> World:
-    """Load a world with the first loader (by name) that accepts ``path``."""
+def load_world(
+    path: Path,
+    registries: Registries,
+    *,
+    file: Path | None,
+    field: str,
+    caches: Caches | None = None,
+) -> World:
+    """Load a world with the first loader (by name) that accepts ``path``.
+
+    With ``caches``, a world already loaded from the same file (same modification time and
+    size) with the same plugins is reused.
+    """
     if not path.exists():
         raise SpecError(
             file=file,
@@ -145,8 +186,8 @@ def load_world(path: Path, registries: Registries, *, file: Path | None, field: 
             found=str(path),
             hint="no such file or folder",
         )
-    key = _world_key(path, registries)
-    cached = _WORLDS.get(key) if key is not None else None
+    key = world_key(path, registries) if caches is not None else None
+    cached = caches.world(key) if caches is not None else None
     if cached is not None:
         return cached
     for name in registries.world_loaders.names():
@@ -155,8 +196,8 @@ def load_world(path: Path, registries: Registries, *, file: Path | None, field: 
         if loader.can_load(path):
             world = loader.load(path)
             shapely.prepare(world.free)  # every location and route check asks it "covers?"
-            if key is not None:
-                _remember(_WORLDS, key, world)
+            if caches is not None:
+                caches.remember_world(key, world)
             return world
     raise UserError(
         f"no world loader reads {path} (loaders: {', '.join(registries.world_loaders.names())})",
@@ -165,22 +206,9 @@ def load_world(path: Path, registries: Registries, *, file: Path | None, field: 
     )
 
 
-#: worlds already loaded in this process, by (file, its mtime and size, the loaders): a study
-#: runs the same few scenarios hundreds of times, and a World is immutable
-_WORLDS: dict[tuple[Any, ...], World] = {}
-#: navigation graphs by (world content, clearance)
-_GRAPHS: dict[tuple[str, float], nx.Graph] = {}
-#: entries each of these caches keeps (the oldest goes first)
-_CACHE_SIZE = 64
-
-
-def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
-    if len(cache) >= _CACHE_SIZE:
-        cache.pop(next(iter(cache)))
-    cache[key] = value
-
-
-def _world_key(path: Path, registries: Registries) -> tuple[Any, ...] | None:
+def world_key(path: Path, registries: Registries) -> tuple[Any, ...] | None:
+    """What a loaded world is kept under: its file, that file's modification time and size,
+    and the plugins that read it (``None``: a file that cannot be stat'ed)."""
     target = path / "map.geojson" if path.is_dir() else path
     try:
         st = target.stat()
@@ -189,17 +217,8 @@ def _world_key(path: Path, registries: Registries) -> tuple[Any, ...] | None:
     return (str(target.resolve()), st.st_mtime_ns, st.st_size, id(registries))
 
 
-def _graph(world: World, clearance_m: float) -> nx.Graph:
-    key = (world.content_hash, clearance_m)
-    graph = _GRAPHS.get(key) if world.content_hash else None
-    if graph is None:
-        graph = navgraph.build_graph(world, clearance_m)
-        if world.content_hash:
-            _remember(_GRAPHS, key, graph)
-    return graph
-
-
-def _resolve_world_path(text: str, file: Path) -> Path:
+def resolve_world_path(text: str, file: Path) -> Path:
+    """The world a scenario file names, relative to the file's folder."""
     p = Path(text)
     return p if p.is_absolute() else (file.parent / p)
 
@@ -300,16 +319,28 @@ def _robot_point(world: World, loc: Location, inflation: float, file: Path, fiel
 
 
 def _resolve_human(
-    world: World, spec: ScenarioSpec, i: int, file: Path, graphs: dict[float, nx.Graph]
-) -> ResolvedHuman:
+    world: World,
+    spec: ScenarioSpec,
+    i: int,
+    file: Path,
+    graphs: dict[float, nx.Graph],
+    caches: Caches,
+) -> PersonPlan:
     h = spec.humans[i]
     base = f"humans[{i}]"
+    draw: RouteDraw | None = None
+    at: list[int] = []
     if h.routing == "graph":
         graph = graphs.get(h.route_clearance_m)
         if graph is None:
-            graph = graphs[h.route_clearance_m] = _graph(world, h.route_clearance_m)
-        route, at = _graph_route(world, graph, h, spec.seed, file, base)
-        n_stops = len(at)
+            graph = graphs[h.route_clearance_m] = caches.graph(world, h.route_clearance_m)
+        if h.random_stops:
+            draw = _route_draw(world, graph, h, file, base)
+            route: tuple[XY, ...] = ()
+            n_stops = h.random_stops
+        else:
+            route, at = _graph_route(world, graph, h, file, base)
+            n_stops = len(at)
     else:
         if h.random_stops:
             raise SpecError(
@@ -324,7 +355,7 @@ def _resolve_human(
         )
         n_stops = len(route)
     if h.motion == "scripted":
-        if not route:
+        if not route and draw is None:
             raise SpecError(
                 file=file, field=f"{base}.route", expected="at least one waypoint", found=[]
             )
@@ -379,67 +410,74 @@ def _resolve_human(
         raise SpecError(
             file=file, field=f"{base}.start_delay_s", expected="a number ≥ 0", found=delay
         )
+    if draw is not None:
+        return PersonPlan(h, base, draw=draw)
     if h.routing == "graph":
-        h = _restate_for_expansion(h, at)
-    return ResolvedHuman(h, route, base)
+        h = restate_for_expansion(h, at)
+    return PersonPlan(h, base, route)
+
+
+def _route_draw(world: World, graph: nx.Graph, h: HumanSpec, file: Path, base: str) -> RouteDraw:
+    """A ``random_stops`` route, checked to be drawable whatever the seed.
+
+    The stops are drawn per run, from the person's stream of the run's seed
+    (:meth:`PersonPlan.resolve`), so the route changes with ``--seed`` and a study's run
+    seeds, and never with other people.
+    """
+    if h.random_stops < 2:
+        raise SpecError(
+            file=file,
+            field=f"{base}.random_stops",
+            expected="0, or an integer ≥ 2 (a route joins two places at least)",
+            found=h.random_stops,
+        )
+    if h.route:
+        raise SpecError(
+            file=file,
+            field=f"{base}.route",
+            expected="[] when random_stops is set (the stops are drawn)",
+            found=list(h.route),
+        )
+    try:
+        navgraph.route_places(graph)  # the draw's only failure depends on the graph alone
+    except ValueError as exc:
+        raise UserError(
+            f"cannot draw a random route in world {world.name!r}: {exc}",
+            file=file,
+            field=f"{base}.random_stops",
+        ) from None
+    return RouteDraw(graph, h.random_stops, route_stream(h.id))
 
 
 def _graph_route(
-    world: World, graph: nx.Graph, h: HumanSpec, seed: int, file: Path, base: str
+    world: World, graph: nx.Graph, h: HumanSpec, file: Path, base: str
 ) -> tuple[tuple[XY, ...], list[int]]:
-    """A ``graph`` route: its places (or random stops) joined by shortest paths.
+    """A ``graph`` route: its places joined by shortest paths.
 
     Returns:
         The coordinates walked, and the index in them of each stop.
     """
-    if h.random_stops:
-        if h.random_stops < 2:
+    stops = []
+    for j, loc in enumerate(h.route):
+        field = f"{base}.route[{j}]"
+        if isinstance(loc, str):
+            if loc not in graph:
+                raise UnknownNameError("place", loc, graph.nodes, file=file, field=field)
+            stops.append(loc)
+        else:
+            xy = resolve_location(world, loc, file, field)
+            graph = navgraph.attach(graph, field, xy)
+            stops.append(field)
+    for j in range(1, len(stops)):
+        if not nx.has_path(graph, stops[j - 1], stops[j]):
             raise SpecError(
                 file=file,
-                field=f"{base}.random_stops",
-                expected="0, or an integer ≥ 2 (a route joins two places at least)",
-                found=h.random_stops,
+                field=f"{base}.route[{j}]",
+                expected=f"a place reachable from route[{j - 1}] "
+                f"({describe(h.route[j - 1])}) through the navigation graph",
+                found=h.route[j],
+                hint=_no_path_hint(graph, h, stops, j),
             )
-        if h.route:
-            raise SpecError(
-                file=file,
-                field=f"{base}.route",
-                expected="[] when random_stops is set (the stops are drawn)",
-                found=list(h.route),
-            )
-        # the run's own stream: Streams(seed) is what the run's context builds, so the
-        # route changes with --seed and a study's run seeds, and never with other people
-        rng = Streams(seed).get(f"route/{h.id}")
-        try:
-            stops = navgraph.random_route(graph, rng, h.random_stops)
-        except ValueError as exc:
-            raise UserError(
-                f"cannot draw a random route in world {world.name!r}: {exc}",
-                file=file,
-                field=f"{base}.random_stops",
-            ) from None
-    else:
-        stops = []
-        for j, loc in enumerate(h.route):
-            field = f"{base}.route[{j}]"
-            if isinstance(loc, str):
-                if loc not in graph:
-                    raise UnknownNameError("place", loc, graph.nodes, file=file, field=field)
-                stops.append(loc)
-            else:
-                xy = resolve_location(world, loc, file, field)
-                graph = navgraph.attach(graph, field, xy)
-                stops.append(field)
-        for j in range(1, len(stops)):
-            if not nx.has_path(graph, stops[j - 1], stops[j]):
-                raise SpecError(
-                    file=file,
-                    field=f"{base}.route[{j}]",
-                    expected=f"a place reachable from route[{j - 1}] "
-                    f"({describe(h.route[j - 1])}) through the navigation graph",
-                    found=h.route[j],
-                    hint=_no_path_hint(graph, h, stops, j),
-                )
     walked, at = navgraph.expand(graph, stops)
     return tuple(navgraph.positions(graph, walked)), at
 
@@ -456,25 +494,6 @@ def _no_path_hint(graph: nx.Graph, h: HumanSpec, stops: list[str], j: int) -> st
         f"no chain of straight legs keeping {clearance_m:g} m from the walls joins them; "
         "check the doors between them, or lower route_clearance_m"
     )
-
-
-def _restate_for_expansion(h: HumanSpec, at: list[int]) -> HumanSpec:
-    """``pauses_s`` and ``cycles`` of stops, restated for the waypoints of the expanded route.
-
-    ``at[j]`` is stop ``j``'s index among the waypoints. A pause stays at its stop; the legs
-    of a back-and-forth walk are counted between stops, so each becomes the waypoint legs it
-    spans, in the order ``route_knots`` walks them (out, back, out, …).
-    """
-    n = at[-1] + 1 if at else 0
-    pauses = [0.0] * n
-    for j, p in enumerate(h.pauses_s):
-        pauses[at[j]] += p
-    cycles = h.cycles
-    if cycles and len(at) >= 2:
-        spans = [at[k + 1] - at[k] for k in range(len(at) - 1)]
-        order = spans + spans[::-1]
-        cycles = sum(order[k % len(order)] for k in range(cycles))
-    return replace(h, pauses_s=tuple(pauses) if h.pauses_s else (), cycles=cycles)
 
 
 def _check_faults(spec: ScenarioSpec, file: Path) -> None:

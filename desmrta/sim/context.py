@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +18,7 @@ from desmrta.interfaces import (
     StrategyFactory,
     Trajectory,
 )
+from desmrta.maps.fields import FieldCache
 from desmrta.people.crowd import Crowd
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
@@ -24,10 +27,15 @@ from desmrta.scenario.load import Scenario
 
 @dataclass(frozen=True)
 class RunContext:
-    """Everything a run's processes read; built once, before ``env.run()``."""
+    """Everything a run's processes read; built once, before ``env.run()``.
+
+    ``scenario`` carries the run's seed; ``humans`` are its people as this run walks them
+    (a ``random_stops`` route drawn from the run's stream ``route/<id>``).
+    """
 
     scenario: Scenario
     streams: Streams
+    humans: tuple[ResolvedHuman, ...]
     navigator: Navigator
     crowd: Crowd
     perceiver: Perceiver
@@ -40,19 +48,33 @@ class RunContext:
     versions: dict[str, str]
 
 
-def build_context(scenario: Scenario, registries: Registries) -> RunContext:
+def build_context(
+    scenario: Scenario,
+    registries: Registries,
+    *,
+    seed: int | None = None,
+    fields: FieldCache | None = None,
+) -> RunContext:
     """Resolve every plugin a scenario names and build the run's static parts.
+
+    Args:
+        scenario: the parsed scenario (any number of runs may share it).
+        registries: the plugins.
+        seed: the run's seed (default: the scenario's).
+        fields: the session's distance fields, for a navigation model that takes them.
 
     Raises:
         UserError: a task no robot can reach.
     """
+    scenario = scenario.with_seed(seed)
     spec = scenario.spec
     file = scenario.file
     streams = Streams(spec.seed)
     params = scenario.plugin_params
     nav_model = registries.navigation.get(spec.navigation.model)
+    extra = {"fields": fields} if fields is not None and _takes(nav_model.build, "fields") else {}
     navigator = nav_model.build(
-        params[spec.navigation.model], scenario.world, scenario.task_xy, spec.navigation
+        params[spec.navigation.model], scenario.world, scenario.task_xy, spec.navigation, **extra
     )
     width_m = 2 * (spec.navigation.robot_radius_m + spec.navigation.clearance_margin_m)
     for i, task in enumerate(spec.tasks):
@@ -65,7 +87,8 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
                 hint=f"no free path {width_m:g} m wide (robot diameter plus margins) connects "
                 f"task {task.id!r} to any robot's start",
             )
-    crowd = Crowd(_trajectories(scenario, registries, streams))
+    humans = scenario.humans_for(streams)
+    crowd = Crowd(_trajectories(scenario, humans, registries, streams))
     perception = registries.perception.get(spec.perception)
     social = registries.social_cost.get(spec.social_cost)
     strategy = registries.strategies.entry(spec.strategy)
@@ -75,6 +98,7 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
     return RunContext(
         scenario=scenario,
         streams=streams,
+        humans=humans,
         navigator=navigator,
         crowd=crowd,
         perceiver=perception.build(params[spec.perception], scenario.world),
@@ -88,7 +112,23 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
     )
 
 
-def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> list[Trajectory]:
+def _takes(fn: Callable[..., Any], name: str) -> bool:
+    """Whether ``fn`` accepts the keyword ``name``: an optional argument newer than the
+    protocol's first version, given only to a plugin that declares it (as pluggy gives a
+    hook implementation only the arguments it names)."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    p = params.get(name)
+    if p is not None:
+        return p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+    return any(q.kind is q.VAR_KEYWORD for q in params.values())
+
+
+def _trajectories(
+    scenario: Scenario, people: tuple[ResolvedHuman, ...], regs: Registries, streams: Streams
+) -> list[Trajectory]:
     """Every person's trajectory, in scenario order.
 
     A model returns one trajectory per entry with the entry's id, or — a recording — any
@@ -101,7 +141,7 @@ def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> lis
     """
     spec = scenario.spec
     groups: dict[str, list[ResolvedHuman]] = {}
-    for h in scenario.humans:
+    for h in people:
         groups.setdefault(h.spec.motion, []).append(h)
     by_entry: dict[str, list[Trajectory]] = {h.id: [] for h in spec.humans}
     for model_name, humans in sorted(groups.items()):

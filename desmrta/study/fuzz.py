@@ -33,10 +33,9 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from desmrta.api import prepare, run_scenario
+from desmrta.api import default_session, run_scenario
 from desmrta.errors import PluginError
 from desmrta.scenario.load import read_toml
-from desmrta.sim.context import build_context
 from desmrta.sim.invariants import latency_bound_s
 from desmrta.sim.results import RunOutcome
 from desmrta.spec.model import LatencySpec
@@ -123,8 +122,9 @@ def target(scenario: str | Path, *, horizon_s: float | None = None) -> Target:
         UserError: the scenario is wrong.
     """
     path = Path(scenario)
-    sc, regs = prepare(path)
-    ctx = build_context(sc, regs)
+    session = default_session()
+    sc = session.load(path)
+    ctx = session.context(sc)
     if horizon_s is None:
         horizon_s = float(run_scenario(path).record["sim_time_s"])
     crossings = []

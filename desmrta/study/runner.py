@@ -19,12 +19,11 @@ from typing import Any
 import numpy as np
 
 from desmrta._version import __version__
-from desmrta.api import prepare
+from desmrta.api import session_for
 from desmrta.errors import SpecError, UserError
 from desmrta.outputs import atomic_path
 from desmrta.plugins import default_registries, source_hash
 from desmrta.scenario.load import read_toml
-from desmrta.sim.context import build_context
 from desmrta.study.journal import (
     JOURNAL,
     MANIFEST,
@@ -202,20 +201,17 @@ def _check_and_warm(study: Study, regs: Any) -> dict[str, str]:
     _check_grid_scopes(study, regs)
     seen: set[tuple[Any, ...]] = set()
     names: dict[str, str] = {}
+    session = session_for(regs)
     for t in study.tasks:
         key = (t.scenario, t.strategy, t.perception, t.overrides)
         if key in seen:
             continue
         seen.add(key)
         try:
-            scenario, _ = prepare(
-                t.scenario,
-                strategy=t.strategy,
-                perception=t.perception,
-                overrides=t.overrides,
-                registries=regs,
+            scenario = session.load(
+                t.scenario, strategy=t.strategy, perception=t.perception, overrides=t.overrides
             )
-            build_context(scenario, regs)
+            session.context(scenario)
         except UserError as exc:
             exc.annotate(f"in study {study.file}")
             raise

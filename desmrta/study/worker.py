@@ -15,8 +15,11 @@ def execute(task: RunTask) -> dict[str, Any]:
     """Run one task and return its journal row (and its trace if the task keeps it).
 
     Never raises for a failing run: the traceback goes into the row as ``status: error``.
+    The scenario is parsed once per worker process for all the seeds it runs (the
+    process's session keeps it, keyed by the file's content and the run's choices and
+    overrides; a changed file is read again).
     """
-    from desmrta.api import run_scenario  # imported here so workers start lean
+    from desmrta.api import default_session  # imported here so workers start lean
 
     start = time.perf_counter()
     row: dict[str, Any] = {
@@ -29,14 +32,15 @@ def execute(task: RunTask) -> dict[str, Any]:
     }
     trace = None
     try:
-        outcome = run_scenario(
+        session = default_session()
+        scenario = session.scenario(
             task.scenario,
             strategy=task.strategy,
             perception=task.perception,
             seed=task.seed,
             overrides=task.overrides,
-            tracks=task.keep_trace,
         )
+        outcome = session.run(scenario, tracks=task.keep_trace)
         row.update(outcome.record)
         row.update(status="ok", error=None)
         if task.keep_trace:

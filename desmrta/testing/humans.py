@@ -21,10 +21,10 @@ from desmrta.testing.tiny import scenario_file
 
 def _trajectories(s: Subject, model: Any, scenario: Scenario, name: str) -> list[Trajectory]:
     """The model's trajectories for the scenario's people who use it, each checked."""
-    humans = [h for h in scenario.humans if h.spec.motion == name]
+    streams = Streams(scenario.spec.seed)
+    humans = [h for h in scenario.humans_for(streams) if h.spec.motion == name]
     if not humans:
         s.fail(f"{scenario.file.name} has no person with motion = {name!r} to check it on")
-    streams = Streams(scenario.spec.seed)
     ctx = HumanContext(
         world=scenario.world,
         rng=streams.get(f"humans/{name}"),

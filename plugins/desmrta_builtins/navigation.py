@@ -147,7 +147,11 @@ class FMMNavigator:
 
 
 class FMMNavigation:
-    """Factory of :class:`FMMNavigator`; keeps grids and fields for the whole process."""
+    """Factory of :class:`FMMNavigator`; keeps grids for the whole process.
+
+    Fields come from the session's cache (``fields``, on disk when the session has a cache
+    folder); a caller that gives none gets this factory's own, kept in memory.
+    """
 
     Params = FMMParams
 
@@ -156,7 +160,13 @@ class FMMNavigation:
         self._grids: dict[tuple[str, float, float], OccupancyGrid] = {}
 
     def build(
-        self, params: Any, world: World, goals: Mapping[str, XY], nav: NavigationSpec
+        self,
+        params: Any,
+        world: World,
+        goals: Mapping[str, XY],
+        nav: NavigationSpec,
+        *,
+        fields: FieldCache | None = None,
     ) -> FMMNavigator:
         inflation = nav.robot_radius_m + nav.clearance_margin_m
         key = (world.content_hash, nav.resolution_m, inflation)
@@ -164,7 +174,8 @@ class FMMNavigation:
         if grid is None:
             grid = rasterise(world, nav.resolution_m, inflation)
             self._grids[key] = grid
-        return FMMNavigator(grid, goals, nav, params or FMMParams(), self.cache)
+        cache = fields if fields is not None else self.cache
+        return FMMNavigator(grid, goals, nav, params or FMMParams(), cache)
 
 
 @hookimpl
