@@ -176,7 +176,12 @@ class Perceiver(Protocol):
 
 
 class PerceptionModel(Factory, Protocol):
-    """Builds a :class:`Perceiver` for one run."""
+    """Builds a :class:`Perceiver` for one run.
+
+    A model may also declare ``code: str``, a short code (the paper's ``G``, ``L``) that
+    reports join with the strategy's into a cell's name (``AG``); without one, a cell is
+    named ``strategy/perception``.
+    """
 
     def build(self, params: Any, world: World) -> Perceiver: ...
 
@@ -452,7 +457,12 @@ class Strategy(Protocol):
 
 
 class StrategyFactory(Factory, Protocol):
-    """Creates one :class:`Strategy` per robot at the start of each run."""
+    """Creates one :class:`Strategy` per robot at the start of each run.
+
+    A factory may also declare ``code: str``, a short code (the paper's ``N``, ``A``) that
+    reports join with the perception model's into a cell's name (``AG``); without one, a
+    cell is named ``strategy/perception``.
+    """
 
     def create(self, params: Any, robot_id: str) -> Strategy: ...
 

@@ -13,6 +13,7 @@ from scipy.stats import wilcoxon
 
 # the fixtures and helpers shared with test_report.py, defined there
 from test_report import (  # noqa: F401
+    PAPER,
     embedded_pngs,
     invoke,
     metrics,
@@ -20,17 +21,20 @@ from test_report import (  # noqa: F401
     study,
 )
 
+from desmrta.report.codes import study_codes
 from desmrta.report.figures import task_segments
-from desmrta.report.stats import METRICS, MIN_PAIRS, paired, table
+from desmrta.report.stats import MIN_PAIRS, paired, table
 
 
-def test_table_gives_median_and_mean_per_code_in_the_papers_order() -> None:
+def test_table_gives_median_and_mean_per_code_in_the_studys_order() -> None:
     rows = [row("arbr", "conic", r, metrics(v)) for r, v in enumerate([1.0, 2.0, 3.0, 10.0])]
     rows += [row("non-adaptive", "global", r, metrics(5.0, M5=None)) for r in range(3)]
     rows.append(row("non-adaptive", "global", 3, metrics(7.0, M5=None), finished=False))
     rows.append(row("arbr", "conic", 9, status="error"))
     rows.append(row("greedy", "global", 0, metrics(2.0), params={"comms.loss": 0.1}))
-    t = table(rows)
+    # the paper's study lists non-adaptive and global first, though the journal has arbr first
+    paper = {"strategies": ["non-adaptive", "arbr"], "perceptions": ["global", "conic"]}
+    t = table(rows, codes=study_codes(rows, paper))
     assert [(r.code, r.params, r.n, r.finished) for r in t] == [
         ("NG", "", 4, 3),
         ("AL", "", 4, 4),  # the failed run is not counted
@@ -97,7 +101,7 @@ def test_only_codes_that_differ_in_one_factor_are_compared() -> None:
     ]  # fmt: skip
     pairs = sorted({(c.a, c.b) for c in paired(rows)})
     assert pairs == [("AG", "AL"), ("NG", "AG"), ("NG", "NL"), ("NL", "AL")]
-    assert len(paired(rows)) == 4 * len(METRICS)  # paired's default: M1–M5
+    assert len(paired(rows)) == 4 * len(PAPER)  # paired's default: every metric of the runs
 
 
 def test_a_cell_without_a_scoped_grid_key_is_compared_with_each_of_its_values() -> None:

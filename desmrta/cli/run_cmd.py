@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
 from desmrta.api import dumps_record, record_sources, run_scenario, write_outputs
 from desmrta.cli.plugin_warnings import loaded_registries
+from desmrta.interfaces import MetricInfo
+from desmrta.plugins import Registries
+from desmrta.report.codes import metric_names, metric_order
+
+#: metric values per line of the plain output
+PER_LINE = 5
 
 
 @click.command()
@@ -33,7 +40,7 @@ def run(
     as_json: bool,
     out: Path | None,
 ) -> None:
-    """Run SCENARIO once and report the paper's metrics."""
+    """Run SCENARIO once and report its metrics (every metric plugin's)."""
     if out is not None and out.exists() and not out.is_dir():
         from desmrta.errors import UserError
 
@@ -56,16 +63,13 @@ def run(
     if as_json:
         click.echo(dumps_record(rec))
         return
-    m = rec["metrics"]
     status = "finished" if rec["finished"] else "UNFINISHED (time limit)"
     click.echo(
         f"{rec['scenario']}  strategy={rec['strategy']}  perception={rec['perception']}  "
         f"seed={rec['seed']}  {status} at t={rec['sim_time_s']:.2f} s"
     )
-    m5 = "n/a" if m.get("M5") is None else f"{m['M5']:.2f} m"
-    click.echo(
-        f"  M1 {m['M1']:.2f} m   M2 {m['M2']:.2f} s   M3 {m['M3']:.1f}   M4 {m['M4']}   M5 {m5}"
-    )
+    for line in metric_lines(rec["metrics"], regs):
+        click.echo(f"  {line}")
     for t in rec["tasks"]:
         when = (
             "not done"
@@ -85,3 +89,27 @@ def run(
     )
     if out is not None:
         click.echo(f"  wrote {out / 'run.json'} and {out / 'trace.jsonl'}")
+
+
+def metric_lines(metrics: dict[str, Any], regs: Registries) -> list[str]:
+    """The run's metric values, ``M1 12.34 m``, in the metric plugins' order (the paper's
+    M1–M5 first), :data:`PER_LINE` to a line; the unit is the plugin's ``MetricInfo``."""
+    info: dict[str, MetricInfo] = {}
+    for entry in regs.metrics.entries():
+        for name, i in (getattr(entry.obj, "info", None) or {}).items():
+            info.setdefault(str(name), i)
+    row = {"status": "ok", "metrics": metrics}
+    shown = []
+    for name in metric_names([row], metric_order(regs)):
+        value = metrics[name]
+        unit = info[name].unit if name in info and value is not None else ""
+        shown.append(f"{name} {_value(value)}" + (f" {unit}" if unit else ""))
+    return ["   ".join(shown[k : k + PER_LINE]) for k in range(0, len(shown), PER_LINE)]
+
+
+def _value(v: Any) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, int):  # bool too
+        return str(v)
+    return f"{float(v):.2f}"

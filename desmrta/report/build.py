@@ -13,8 +13,9 @@ from typing import Any, NamedTuple
 from desmrta.errors import UserError
 from desmrta.outputs import write_atomic
 from desmrta.report import figures, tables
+from desmrta.report.codes import Codes, metric_names, study_codes
 from desmrta.report.page import Figure, render
-from desmrta.report.stats import TEST, code, code_order, metric_names, paired, table
+from desmrta.report.stats import TEST, paired, table
 from desmrta.study.journal import MANIFEST, latest_rows, read_rows
 
 MAPS = "Paths and task timelines (cf. the paper's Figs. 2–4, 6 and 9)"
@@ -77,18 +78,23 @@ def build_report(study_dir: str | Path, out: str | Path | None = None) -> Report
     (dest / "img").mkdir(exist_ok=True)
     info = tables.metric_info(metric_names(rows))
     label = tables.labels(info)
+    # cells named and ordered as the study lists its strategies and perception models
+    study = manifest.get("study")
+    codes = study_codes(rows, study if isinstance(study, dict) else None)
     # the figures are most of a report's time: they are drawn on the other cores while
     # this process computes the tables and comparisons
-    with _Drawing(_render, _figure_jobs(src, rows, manifest, label, dest)) as drawing:
-        trows = table(rows, list(label))
-        comps = paired(rows, seed=int(manifest.get("root_seed", 0)), metrics=list(label))
+    with _Drawing(_render, _figure_jobs(src, rows, manifest, label, codes, dest)) as drawing:
+        trows = table(rows, list(label), codes)
+        comps = paired(
+            rows, seed=int(manifest.get("root_seed", 0)), metrics=list(label), codes=codes
+        )
         head = provenance_markdown(manifest)
         texts = {
             "table.md": head + tables.table_markdown(trows, label),
             "table.csv": tables.table_csv(trows, label),
             "comparisons.md": head + tables.comparisons_markdown(comps, label, TEST),
             "comparisons.csv": tables.comparisons_csv(comps, info),
-            "runs.csv": tables.runs_csv(rows, label),
+            "runs.csv": tables.runs_csv(rows, label, codes),
         }
         for name, text in texts.items():
             write_atomic(dest / name, text)
@@ -148,6 +154,7 @@ class _Box(NamedTuple):
     title: str
     rows: list[dict[str, Any]]
     labels: dict[str, str]
+    codes: Codes
     png: Path
 
 
@@ -165,6 +172,7 @@ def _figure_jobs(
     rows: list[dict[str, Any]],
     manifest: dict[str, Any],
     label: dict[str, str],
+    codes: Codes,
     dest: Path,
 ) -> list[_Box | _Config]:
     """What to draw, configuration by configuration: its box plots, and its map and risk
@@ -173,16 +181,16 @@ def _figure_jobs(
     jobs: list[_Box | _Config] = []
     for k, ((scen, params), rs) in enumerate(_configurations(rows).items()):
         title = f"{scen}{' ' + params if params else ''}"
-        jobs.append(_Box(title, rs, label, img / f"box-{k}.png"))
+        jobs.append(_Box(title, rs, label, codes, img / f"box-{k}.png"))
         # per code, the first run that kept its trace (run 0 unless it failed)
         chosen: dict[str, tuple[str, dict[str, Any], Path]] = {}
         for r in sorted(rs, key=lambda r: (int(r["run"]), int(r["index"]))):
-            c = code(r["strategy"], r["perception"])
+            c = codes.code(r["strategy"], r["perception"])
             trace = src / "traces" / f"{r['run_id']}.jsonl"
             if c not in chosen and trace.exists():
                 chosen[c] = (f"{c}: run {r['run']} (seed {r['seed']})", r, trace)
         if chosen:
-            ordered = [chosen[c] for c in sorted(chosen, key=code_order)]
+            ordered = [chosen[c] for c in sorted(chosen, key=codes.code_order)]
             world = _world_path(ordered[0][1], manifest)
             jobs.append(_Config(title, world, ordered, img / f"map-{k}.png"))
     return jobs
@@ -218,7 +226,7 @@ def _world_path(row: dict[str, Any], manifest: dict[str, Any]) -> Path | None:
 
 def _render(job: _Box | _Config) -> list[Figure]:
     if isinstance(job, _Box):
-        png, svg = figures.boxplots(job.title, job.rows, job.labels, job.png)
+        png, svg = figures.boxplots(job.title, job.rows, job.labels, job.png, job.codes)
         return [Figure(BOXES, job.title, job.title, png, svg)]
     world, note = _load_world(job.world)
     runs = []

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.outputs import atomic_path
-from desmrta.report.stats import code, code_order
+from desmrta.report.codes import Codes, study_codes
 
 #: box plots draw every run as a point below this many runs per box
 POINTS_BELOW = 10
@@ -67,16 +67,22 @@ def save(fig: Any, png: Path) -> list[Path]:
 
 
 def boxplots(
-    title: str, rows: Sequence[Mapping[str, Any]], labels: Mapping[str, str], png: Path
+    title: str,
+    rows: Sequence[Mapping[str, Any]],
+    labels: Mapping[str, str],
+    png: Path,
+    cells: Codes | None = None,
 ) -> list[Path]:
-    """One panel per metric, one box per code, for one configuration; with fewer than
-    :data:`POINTS_BELOW` runs in a box each run is drawn as a point over it."""
+    """One panel per metric, one box per code (named and ordered by ``cells``, default
+    :func:`~desmrta.report.codes.study_codes` of the rows), for one configuration; with
+    fewer than :data:`POINTS_BELOW` runs in a box each run is drawn as a point over it."""
     plt = _plt()
+    cells = study_codes(rows) if cells is None else cells
     by_code: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         if r.get("status") == "ok":
-            by_code[code(r["strategy"], r["perception"])].append(r)
-    codes = sorted(by_code, key=code_order)
+            by_code[cells.code(r["strategy"], r["perception"])].append(r)
+    codes = sorted(by_code, key=cells.code_order)
     names = list(labels)
     cols = min(len(names), 3)
     nrows = -(-len(names) // cols)

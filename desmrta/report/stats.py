@@ -21,33 +21,15 @@ from typing import Any
 
 import numpy as np
 
-#: the paper's metrics, first in every table; other metrics follow by name
-METRICS = ("M1", "M2", "M3", "M4", "M5")
+from desmrta.report.codes import Codes, metric_names, study_codes
+
 #: the test, as the report states it
 TEST = (
     "two-sided Wilcoxon signed-rank test of the paired differences B − A (run r of both "
     "codes has the same seed), zero differences dropped (Wilcoxon's method)"
 )
-STRATEGY_CODES = {"non-adaptive": "N", "arbr": "A"}
-PERCEPTION_CODES = {"global": "G", "conic": "L"}
 #: fewer pairs than this and a Wilcoxon p-value is flagged as not meaningful
 MIN_PAIRS = 6
-
-
-def code(strategy: str, perception: str) -> str:
-    """The paper's scenario code (NG, NL, AG, AL), or ``strategy/perception`` otherwise."""
-    s = STRATEGY_CODES.get(strategy)
-    p = PERCEPTION_CODES.get(perception)
-    return f"{s}{p}" if s and p else f"{strategy}/{perception}"
-
-
-def metric_names(rows: Iterable[Mapping[str, Any]]) -> tuple[str, ...]:
-    """Every metric the ok runs report: the paper's M1–M5 first, then the others by name."""
-    seen: set[str] = set()
-    for r in rows:
-        if r.get("status") == "ok":
-            seen.update((r.get("metrics") or {}).keys())
-    return tuple(m for m in METRICS if m in seen) + tuple(sorted(seen - set(METRICS)))
 
 
 def cell_key(row: Mapping[str, Any]) -> tuple[str, str, str, str]:
@@ -68,14 +50,30 @@ class TableRow:
     mean: Mapping[str, float | None]
 
 
-def table(rows: Iterable[Mapping[str, Any]], metrics: Sequence[str] = METRICS) -> list[TableRow]:
-    """Median and mean of each metric per configuration × code (ok runs only)."""
+def table(
+    rows: Iterable[Mapping[str, Any]],
+    metrics: Sequence[str] | None = None,
+    codes: Codes | None = None,
+) -> list[TableRow]:
+    """Median and mean of each metric per configuration × code (ok runs only), in the
+    Table II layout: by scenario and grid values, then the study's cells in order.
+
+    Args:
+        rows: journal rows.
+        metrics: the columns (default: every metric of the runs, :func:`metric_names`).
+        codes: how cells are named and ordered (default: :func:`study_codes` of the rows).
+    """
+    rows = list(rows)
+    metrics = metric_names(rows) if metrics is None else metrics
+    codes = study_codes(rows) if codes is None else codes
     groups: dict[tuple[str, str, str, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         if r.get("status") == "ok":
             groups[cell_key(r)].append(r)
     out = []
-    for (scen, strat, perc, params), rs in sorted(groups.items(), key=_paper_order):
+    for (scen, strat, perc, params), rs in sorted(
+        groups.items(), key=lambda item: (item[0][0], item[0][3], *codes.cell_order(*item[0][1:3]))
+    ):
         med: dict[str, float | None] = {}
         mean: dict[str, float | None] = {}
         for m in metrics:
@@ -86,7 +84,7 @@ def table(rows: Iterable[Mapping[str, Any]], metrics: Sequence[str] = METRICS) -
             TableRow(
                 scen,
                 params,
-                code(strat, perc),
+                codes.code(strat, perc),
                 strat,
                 perc,
                 len(rs),
@@ -96,20 +94,6 @@ def table(rows: Iterable[Mapping[str, Any]], metrics: Sequence[str] = METRICS) -
             )
         )
     return out
-
-
-_CODE_RANK = {"NG": 0, "NL": 1, "AG": 2, "AL": 3}
-
-
-def code_order(c: str) -> tuple[int, str]:
-    """Sort key of codes as the paper lists them: NG, NL, AG, AL, then the others by name."""
-    return (_CODE_RANK.get(c, 9), c)
-
-
-def _paper_order(item: tuple[tuple[str, str, str, str], Any]) -> tuple[Any, ...]:
-    """Sort cells as Table II does: by scenario and parameters, then NG, NL, AG, AL."""
-    scen, strat, perc, params = item[0]
-    return (scen, params, *code_order(code(strat, perc)))
 
 
 @dataclass(frozen=True)
@@ -161,7 +145,8 @@ def paired(
     *,
     seed: int = 0,
     boot: int = 2000,
-    metrics: Sequence[str] = METRICS,
+    metrics: Sequence[str] | None = None,
+    codes: Codes | None = None,
 ) -> list[Comparison]:
     """B − A per metric for every pair of strategies (same perception) and of perception
     models (same strategy) within a scenario and grid values, paired by run number;
@@ -171,7 +156,14 @@ def paired(
     or perception: ``params.arbr.gamma_min`` in no non-adaptive cell) is compared with
     every cell whose other grid values match: non-adaptive once against each Γ_min of
     arbr. With an unscoped grid every cell has every key, and this is plain equality.
+
+    A is the cell the study lists first (its first strategy, its first perception model:
+    the paper's baselines, non-adaptive and global, in the paper's study files). ``metrics``
+    and ``codes`` default as for :func:`table`.
     """
+    rows = list(rows)
+    metrics = metric_names(rows) if metrics is None else metrics
+    codes = study_codes(rows) if codes is None else codes
     cells: dict[tuple[str, str], dict[tuple[str, str], dict[int, Mapping[str, Any]]]] = defaultdict(
         lambda: defaultdict(dict)
     )
@@ -195,7 +187,7 @@ def paired(
             if p == params or k not in cells[(scen, params)]
         }
         own = cells[(scen, params)]
-        for ka, kb in _pairs(sorted(group, key=_baseline_first)):
+        for ka, kb in _pairs(sorted(group, key=lambda k: codes.cell_order(*k))):
             if ka not in own and kb not in own:
                 continue  # compared in their own group
             ra, rb = group[ka], group[kb]
@@ -204,17 +196,11 @@ def paired(
                 da = [(ra[i]["metrics"].get(m), rb[i]["metrics"].get(m)) for i in common]
                 ab = np.array([(a, b) for a, b in da if a is not None and b is not None], float)
                 ab = ab.reshape(-1, 2)
-                out.append(_compare(scen, params, m, code(*ka), code(*kb), ab, rng, boot))
+                out.append(
+                    _compare(scen, params, m, codes.code(*ka), codes.code(*kb), ab, rng, boot)
+                )
     adjusted = holm([c.p_value for c in out])
     return [dataclasses.replace(c, p_holm=q) for c, q in zip(out, adjusted, strict=True)]
-
-
-def _baseline_first(key: tuple[str, str]) -> tuple[int, str, int, str]:
-    """Order cells so each difference reads B − A with the paper's baseline as A: the
-    non-adaptive strategy before ARBR, global perception before conic."""
-    strat_rank = {"non-adaptive": 0, "arbr": 1}
-    perc_rank = {"global": 0, "conic": 1}
-    return (strat_rank.get(key[0], 2), key[0], perc_rank.get(key[1], 2), key[1])
 
 
 def _pairs(keys: Sequence[tuple[str, str]]) -> list[tuple[tuple[str, str], tuple[str, str]]]:

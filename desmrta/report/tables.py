@@ -13,7 +13,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from desmrta.interfaces import MetricInfo
-from desmrta.report.stats import Comparison, TableRow, code, delta_magnitude
+from desmrta.report.codes import Codes, study_codes
+from desmrta.report.stats import Comparison, TableRow, delta_magnitude
 
 #: counters of the run record, one column each in runs.csv
 COUNTERS = (
@@ -192,9 +193,12 @@ def comparisons_csv(comps: Sequence[Comparison], info: Mapping[str, MetricInfo |
 # --- every run ----------------------------------------------------------------------------
 
 
-def runs_csv(rows: Sequence[Mapping[str, Any]], label: Mapping[str, str]) -> str:
+def runs_csv(
+    rows: Sequence[Mapping[str, Any]], label: Mapping[str, str], codes: Codes | None = None
+) -> str:
     """One row per run of the journal (failed ones too), in run order: its configuration,
     seed, status, every metric and every counter."""
+    codes = study_codes(rows) if codes is None else codes
     head = ["run_id", "scenario", "params", "code", "strategy", "perception", "run", "seed",
             "status", "finished", "sim_time_s", "wall_s"]  # fmt: skip
     head += [label[m] for m in label] + [f"counters.{k}" for k in COUNTERS]
@@ -205,7 +209,7 @@ def runs_csv(rows: Sequence[Mapping[str, Any]], label: Mapping[str, str]) -> str
         c = r.get("counters") or {}
         return [
             r.get("run_id"), r.get("scenario"), params,
-            code(str(r.get("strategy")), str(r.get("perception"))), r.get("strategy"),
+            codes.code(str(r.get("strategy")), str(r.get("perception"))), r.get("strategy"),
             r.get("perception"), r.get("run"), r.get("seed"), r.get("status"),
             r.get("finished"), r.get("sim_time_s"), r.get("wall_s"),
         ] + [m.get(k) for k in label] + [c.get(k) for k in COUNTERS]  # fmt: skip

@@ -21,6 +21,7 @@ class GlobalPerceiver:
 
 class GlobalPerception:
     Params = None
+    code = "G"  # the paper's: reports name its cells NG and AG
 
     def build(self, params: Any, world: World) -> GlobalPerceiver:
         return GlobalPerceiver()
@@ -78,6 +79,7 @@ class ConicPerceiver:
 
 class ConicPerception:
     Params = ConicParams
+    code = "L"  # the paper's (local perception): NL and AL
 
     def build(self, params: Any, world: World) -> ConicPerceiver:
         return ConicPerceiver(params or ConicParams(), world)

@@ -328,6 +328,7 @@ class _Motion:
 
 class ARBR:
     Params = ARBRParams
+    code = "A"  # the paper's: reports name its cells AG and AL
 
     def create(self, params: ARBRParams | None, robot_id: str) -> ARBRRobot:
         return ARBRRobot(robot_id, params or ARBRParams())

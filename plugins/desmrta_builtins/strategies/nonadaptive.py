@@ -28,6 +28,7 @@ class NonAdaptiveRobot(MarketStrategy):
 
 class NonAdaptive:
     Params = NonAdaptiveParams
+    code = "N"  # the paper's: reports name its cells NG and NL
 
     def create(self, params: NonAdaptiveParams | None, robot_id: str) -> NonAdaptiveRobot:
         p = params or NonAdaptiveParams()
