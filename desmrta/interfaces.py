@@ -99,7 +99,13 @@ class Navigator(Protocol):
 
 
 class NavigationModel(Factory, Protocol):
-    """Builds a :class:`Navigator` for one world and set of goals."""
+    """Builds a :class:`Navigator` for one world and set of goals.
+
+    ``build`` may also declare a keyword-only ``fields`` argument: it then receives the
+    session's :class:`desmrta.maps.FieldCache` (distance fields kept across runs, and on
+    disk when the session has a cache folder). A model that does not declare it is called
+    without it.
+    """
 
     def build(
         self,
@@ -219,7 +225,12 @@ class Perceiver(Protocol):
 
 
 class PerceptionModel(Factory, Protocol):
-    """Builds a :class:`Perceiver` for one run."""
+    """Builds a :class:`Perceiver` for one run.
+
+    A model may also declare ``code: str``, a short code (the paper's ``G``, ``L``) that
+    reports join with the strategy's into a cell's name (``AG``); without one, a cell is
+    named ``strategy/perception``.
+    """
 
     def build(self, params: Any, world: World) -> Perceiver: ...
 
@@ -500,7 +511,12 @@ class Strategy(Protocol):
 
 
 class StrategyFactory(Factory, Protocol):
-    """Creates one :class:`Strategy` per robot at the start of each run."""
+    """Creates one :class:`Strategy` per robot at the start of each run.
+
+    A factory may also declare ``code: str``, a short code (the paper's ``N``, ``A``) that
+    reports join with the perception model's into a cell's name (``AG``); without one, a
+    cell is named ``strategy/perception``.
+    """
 
     def create(self, params: Any, robot_id: str) -> Strategy: ...
 
