@@ -27,6 +27,7 @@ RECORD_KEYS = {
     "seed": int,
     "finished": bool,
     "sim_time_s": float,
+    "people": int,
     "metrics": dict,
     "tasks": list,
     "robots": list,

@@ -14,11 +14,30 @@ HOSPITAL = Path(__file__).resolve().parent.parent / "worlds" / "aws-hospital"
 
 
 def test_the_script_writes_the_files_in_the_repository(tmp_path: Path) -> None:
-    subprocess.run([sys.executable, str(HOSPITAL / "make_fleet.py"), str(tmp_path)], check=True)
-    for robots in (8, 32):
-        name = f"fleet-{robots}.toml"
-        assert (tmp_path / name).read_bytes() == (HOSPITAL / name).read_bytes(), name
-    assert not list(HOSPITAL.glob(".check-*")), "the check copies are removed"
+    script = [sys.executable, str(HOSPITAL / "make_fleet.py"), str(tmp_path), "--no-check"]
+    subprocess.run(script, check=True)
+    written = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.toml"))
+    assert len(written) == 15  # 5 fleet sizes × 3 crowd levels
+    for rel in written:
+        assert (tmp_path / rel).read_bytes() == (HOSPITAL / rel).read_bytes(), rel
+    kept = sorted(p.relative_to(HOSPITAL) for p in HOSPITAL.glob("**/fleet*/*.toml"))
+    assert kept == [r for r in written if r.parent.name == "fleet-sizing"], "no stale cells"
+
+
+def test_a_fleet_scenario_passes_desmrta_s_checks() -> None:
+    """The largest cell (the script checks every one when it writes them)."""
+    from desmrta.api import prepare
+
+    scenario, _ = prepare(HOSPITAL / "fleet-32.toml")
+    assert len(scenario.spec.robots) == 32
+
+
+def test_smaller_cells_are_the_first_robots_and_people_of_the_largest() -> None:
+    big = tomllib.loads((HOSPITAL / "fleet-32.toml").read_text(encoding="utf-8"))
+    small = tomllib.loads((HOSPITAL / "fleet-sizing" / "r4-p20.toml").read_text(encoding="utf-8"))
+    assert small["robots"] == big["robots"][:4]
+    assert small["humans"] == big["humans"][:20]
+    assert small["tasks"] == big["tasks"]
 
 
 @pytest.mark.parametrize("robots", [8, 32])

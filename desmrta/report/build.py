@@ -21,6 +21,7 @@ from desmrta.study.journal import MANIFEST, latest_rows, read_rows
 MAPS = "Paths and task timelines (cf. the paper's Figs. 2–4, 6 and 9)"
 BOXES = "Metrics per code (cf. the paper's Figs. 5 and 8)"
 RISKS = "Risk over time per robot and task (cf. Fig. 7)"
+FLEET = "Mission time and social cost against fleet size, per crowd level"
 #: the files of the report, linked from the page
 FILES = ("table.md", "table.csv", "comparisons.md", "comparisons.csv", "runs.csv")
 
@@ -158,6 +159,16 @@ class _Box(NamedTuple):
     png: Path
 
 
+class _Fleet(NamedTuple):
+    """A fleet-sizing figure: the runs of one world over several fleet sizes."""
+
+    title: str
+    rows: list[dict[str, Any]]
+    labels: dict[str, str]
+    codes: Codes
+    png: Path
+
+
 class _Config(NamedTuple):
     """A configuration's map figure and the risk plots of its chosen runs."""
 
@@ -174,11 +185,12 @@ def _figure_jobs(
     label: dict[str, str],
     codes: Codes,
     dest: Path,
-) -> list[_Box | _Config]:
-    """What to draw, configuration by configuration: its box plots, and its map and risk
+) -> list[_Box | _Config | _Fleet]:
+    """What to draw: the fleet-sizing figure if the runs span fleet sizes, then
+    configuration by configuration: its box plots, and its map and risk
     plots from the first kept trace of each code."""
     img = dest / "img"
-    jobs: list[_Box | _Config] = []
+    jobs: list[_Box | _Config | _Fleet] = []
     for k, ((scen, params), rs) in enumerate(_configurations(rows).items()):
         title = f"{scen}{' ' + params if params else ''}"
         jobs.append(_Box(title, rs, label, codes, img / f"box-{k}.png"))
@@ -193,12 +205,21 @@ def _figure_jobs(
             ordered = [chosen[c] for c in sorted(chosen, key=codes.code_order)]
             world = _world_path(ordered[0][1], manifest)
             jobs.append(_Config(title, world, ordered, img / f"map-{k}.png"))
+    fleet = _fleet_rows(rows)
+    if fleet:
+        jobs.insert(0, _Fleet("fleet sizing", fleet, label, codes, img / "fleet.png"))
     return jobs
+
+
+def _fleet_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The ok runs, if they span two fleet sizes or more (a fleet-sizing study), else []."""
+    ok = [r for r in rows if r.get("status") == "ok" and r.get("robots") is not None]
+    return ok if len({len(r["robots"]) for r in ok}) >= 2 else []
 
 
 def _sections(drawn: list[list[Figure]]) -> list[Figure]:
     """The figures drawn, section by section, each in its configurations' order."""
-    out: dict[str, list[Figure]] = {MAPS: [], BOXES: [], RISKS: []}
+    out: dict[str, list[Figure]] = {FLEET: [], MAPS: [], BOXES: [], RISKS: []}
     for made in drawn:
         for fig in made:
             out[fig.section].append(fig)
@@ -224,7 +245,10 @@ def _world_path(row: dict[str, Any], manifest: dict[str, Any]) -> Path | None:
         return None
 
 
-def _render(job: _Box | _Config) -> list[Figure]:
+def _render(job: _Box | _Config | _Fleet) -> list[Figure]:
+    if isinstance(job, _Fleet):
+        png, svg = figures.fleet_plot(job.title, job.rows, job.labels, job.png, job.codes)
+        return [Figure(FLEET, job.title, job.title, png, svg)]
     if isinstance(job, _Box):
         png, svg = figures.boxplots(job.title, job.rows, job.labels, job.png, job.codes)
         return [Figure(BOXES, job.title, job.title, png, svg)]

@@ -109,6 +109,63 @@ def boxplots(
     return save(fig, png)
 
 
+#: the fleet figure's panels: mission time, then the social cost (the paper's M2 and M3)
+FLEET_METRICS = ("M2", "M3")
+
+
+def fleet_plot(
+    title: str,
+    rows: Sequence[Mapping[str, Any]],
+    labels: Mapping[str, str],
+    png: Path,
+    codes: Any,
+) -> list[Path]:
+    """The figure a hospital planner wants: per metric, its median (and interquartile
+    range) against the number of robots, one line per crowd level (``people``) and code."""
+    plt = _plt()
+    names = [m for m in FLEET_METRICS if m in labels]
+    series: dict[tuple[int, str], dict[int, list[Mapping[str, Any]]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    for r in rows:
+        key = (int(r.get("people", 0)), codes.code(r["strategy"], r["perception"]))
+        series[key][len(r["robots"])].append(r)
+    fig_w, fig_h = 5.2 * len(names), 4.4
+    fig, axes = plt.subplots(1, len(names), figsize=(fig_w, fig_h), squeeze=False, dpi=DPI)
+    colours = plt.get_cmap("tab10")
+    crowds = sorted({k[0] for k in series})
+    styles = {c: s for c, s in zip(sorted({k[1] for k in series}, key=codes.code_order),
+                                    ("-", "--", ":", "-."), strict=False)}  # fmt: skip
+    for ax, m in zip(axes[0], names, strict=True):
+        for (people, c), by_size in sorted(series.items()):
+            sizes = sorted(by_size)
+            vals = [
+                [v for v in (r["metrics"].get(m) for r in by_size[n]) if v is not None]
+                for n in sizes
+            ]
+            keep = [k for k, v in enumerate(vals) if v]
+            if not keep:
+                continue
+            xs = [sizes[k] for k in keep]
+            q = np.array([np.percentile(vals[k], (25, 50, 75)) for k in keep])
+            colour = colours(crowds.index(people) % 10)
+            ax.plot(xs, q[:, 1], marker="o", color=colour, ls=styles.get(c, "-"),
+                    label=f"{people} people, {c}")  # fmt: skip
+            ax.fill_between(xs, q[:, 0], q[:, 2], color=colour, alpha=0.12)
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sorted({n for s in series.values() for n in s}))
+        ax.get_xaxis().set_major_formatter(plt.matplotlib.ticker.ScalarFormatter())
+        ax.set_xlabel("robots")
+        ax.set_title(_wrap(labels[m]))
+        ax.locator_params(axis="y", nbins=YTICKS)
+    handles, names_ = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names_, loc="upper right", ncols=min(len(names_), 3))
+    fig.suptitle(f"{title}: {len(rows)} runs (median, band: interquartile range)", x=0.02,
+                 ha="left")  # fmt: skip
+    inches(fig, fig_w, fig_h, left=0.8, right=0.15, top=1.2, bottom=0.6, gap_h=0.9)
+    return save(fig, png)
+
+
 def inches(
     fig: Any,
     w: float,

@@ -90,6 +90,8 @@ def assemble(run: FinishedRun, end_s: float, checks: dict[str, Any] | None = Non
         "seed": spec.seed,
         "finished": run.mission.finished,
         "sim_time_s": round(end_s, 6),
+        # the crowd's size: a fleet-sizing study's other axis beside len(robots)
+        "people": len(spec.humans),
         "metrics": metrics,
         "tasks": [
             {

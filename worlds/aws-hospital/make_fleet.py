@@ -1,4 +1,4 @@
-"""Write ``fleet-8.toml`` and ``fleet-32.toml``: hospital fleets among a crowd.
+"""Write the hospital fleet scenarios: ``fleet-8.toml``, ``fleet-32.toml`` and ``fleet-sizing/``.
 
 The question a hospital asks of a fleet is "how many robots for this floor at this crowd
 level?", so these scenarios are the delivery round (``delivery.toml``) scaled up: 8 or 32
@@ -18,9 +18,16 @@ the whole scenario (nothing is drawn when it is loaded) and reviewing it is read
   place off the robots' ways (the lifts, the entrance, the north corridor ends), each to
   their own point near it, so nobody stands for good where robots deliver.
 
-Run it from anywhere: ``python worlds/aws-hospital/make_fleet.py [OUT_DIR]`` (default: this
-folder). It loads each file it wrote with desmrta's own checks (``desmrta validate``'s) and
-exits 1 if one fails.
+The fleet-sizing study (``studies/hospital-fleet.toml``) needs every fleet size at every
+crowd level: the robots and people are drawn once, for 32 robots and 200 people, and a
+smaller cell takes the first robots (the docks first) and the first people, so two cells
+of a crowd level differ in their robots only. ``fleet-8`` and ``fleet-32`` are the
+200-person cells; the others are in ``fleet-sizing/``.
+
+Run it from anywhere: ``python worlds/aws-hospital/make_fleet.py [OUT_DIR] [--no-check]``
+(default: this folder). It loads each file it wrote with desmrta's own checks (``desmrta
+validate``'s) and exits 1 if one fails; ``--no-check`` skips that (for the test that the
+files are its output).
 """
 
 from __future__ import annotations
@@ -106,7 +113,10 @@ def _near(
     return [round(float(p[0]), 2), round(float(p[1]), 2)]
 
 
-def scenario(robots: int, rng: np.random.Generator) -> str:
+def draw(rng: np.random.Generator, robots: int = 32) -> dict[str, list]:
+    """Everything drawn, for the largest fleet and crowd: the robots' start places, the
+    deliveries and the people, each a list of TOML lines; smaller fleets and crowds are
+    their first robots and people (so fleet sizes differ in robots only)."""
     spots = _spots()
     free = _free_points(0.3)
     rooms = [n for n, (_, role) in spots.items() if role == "task" and n not in QUIET]
@@ -156,26 +166,11 @@ def scenario(robots: int, rng: np.random.Generator) -> str:
         chosen.append(p)
         robot_at.append(f"[{round(p[0], 2)}, {round(p[1], 2)}]")
 
-    out = [
-        f"# Written by make_fleet.py (seed {SEED}): do not edit by hand; change the script",
-        "# and run it again. What is drawn and why: the script's docstring.",
-        f'name = "aws-hospital fleet-{robots}"',
-        'world = "."',
-        'strategy = "arbr"',
-        'perception = "conic"',
-        f"time_limit_s = {TIME_LIMIT_S}",
-        "",
-        "# the risk of eq. 2 as one compiled loop: the same model, half the time of a run",
-        "[market]",
-        'risk_backend = "numba"',
-        "",
-        "# a tick's shared detections (31 teammates' messages) in one batched update",
-        "[tracking]",
-        'fuse_shared = "per_tick"',
-        "",
+    robot_lines = [
+        ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
+        for i, at in enumerate(robot_at)
     ]
-    for i, at in enumerate(robot_at):
-        out += ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
+    task_lines: list[list[str]] = []
     calls = np.sort(rng.uniform(*CALL_IN_S, size=TASKS - KNOWN))
     # the rooms in turn, in a drawn order; a room with no place left is skipped (a small
     # theatre holds two or three deliveries)
@@ -192,30 +187,82 @@ def scenario(robots: int, rng: np.random.Generator) -> str:
         else:
             raise SystemExit("no room has a free place left for a delivery")
         used.append(xy)
-        out += ["[[tasks]]", f'id = "task{j + 1}"', f"location = [{xy[0]}, {xy[1]}]"]
+        lines = ["[[tasks]]", f'id = "task{j + 1}"', f"location = [{xy[0]}, {xy[1]}]"]
         if j >= KNOWN:
-            out.append(f"release_s = {round(float(calls[j - KNOWN]), 1)}")
-        out.append("")
-    for lines in humans:
-        out += ["[[humans]]", *lines, ""]
+            lines.append(f"release_s = {round(float(calls[j - KNOWN]), 1)}")
+        task_lines.append([*lines, ""])
+    return {
+        "robots": robot_lines,
+        "tasks": task_lines,
+        "humans": [["[[humans]]", *lines, ""] for lines in humans],
+    }
+
+
+def render(drawn: dict[str, list], name: str, robots: int, people: int) -> str:
+    """The scenario of the first ``robots`` robots and ``people`` people of ``drawn``."""
+    out = [
+        f"# Written by make_fleet.py (seed {SEED}): do not edit by hand; change the script",
+        "# and run it again. What is drawn and why: the script's docstring.",
+        f'name = "{name}"',
+        'world = "."' if name.startswith("aws-hospital fleet-") else 'world = ".."',
+        'strategy = "arbr"',
+        'perception = "conic"',
+        f"time_limit_s = {TIME_LIMIT_S}",
+        "",
+        "# the risk of eq. 2 as one compiled loop: the same model, half the time of a run",
+        "[market]",
+        'risk_backend = "numba"',
+        "",
+        "# a tick's shared detections (R − 1 teammates' messages) in one batched update",
+        "[tracking]",
+        'fuse_shared = "per_tick"',
+        "",
+    ]
+    for block in drawn["robots"][:robots] + drawn["tasks"] + drawn["humans"][:people]:
+        out += block
     return "\n".join(out)
+
+
+#: the fleet-sizing study's grid (studies/hospital-fleet.toml): robots × people
+FLEETS = (2, 4, 8, 16, 32)
+CROWDS = (20, 100, 200)
+
+
+def files() -> dict[str, tuple[str, int, int]]:
+    """Every file this script writes (relative to this folder): (name, robots, people).
+    The two full-crowd fleets the issue names are ``fleet-8`` and ``fleet-32``; the other
+    cells of the sizing grid are in ``fleet-sizing/``."""
+    out: dict[str, tuple[str, int, int]] = {}
+    for r in FLEETS:
+        for n in CROWDS:
+            if n == PEOPLE and r in (8, 32):
+                out[f"fleet-{r}.toml"] = (f"aws-hospital fleet-{r}", r, n)
+            else:
+                out[f"fleet-sizing/r{r}-p{n}.toml"] = (f"aws-hospital r{r} p{n}", r, n)
+    return out
 
 
 def main(argv: list[str]) -> int:
     from desmrta.api import prepare
     from desmrta.errors import UserError
 
+    check_files = "--no-check" not in argv
+    argv = [a for a in argv if a != "--no-check"]
     out = Path(argv[0]) if argv else HERE
+    drawn = draw(np.random.default_rng(SEED))
     failed = 0
-    for robots in (8, 32):
-        path = out / f"fleet-{robots}.toml"
-        path.write_text(scenario(robots, np.random.default_rng([SEED, robots])), encoding="utf-8")
-        # checked where it will live: its world is "." (this folder)
-        check = path if out == HERE else _beside(path)
+    for rel, (name, robots, people) in files().items():
+        path = out / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(render(drawn, name, robots, people), encoding="utf-8")
+        if not check_files:
+            continue
+        # checked where it will live: its world is this folder
+        check = path if out == HERE else _beside(path, (HERE / rel).parent)
         try:
             prepare(check)
         except UserError as exc:
-            print(f"{path.name}: {exc}", file=sys.stderr)
+            print(f"{rel}: {exc}", file=sys.stderr)
             failed += 1
         else:
             print(f"wrote {path}")
@@ -225,11 +272,13 @@ def main(argv: list[str]) -> int:
     return 1 if failed else 0
 
 
-def _beside(path: Path) -> Path:
-    """A copy of ``path`` next to the world, for checking a file written elsewhere."""
+def _beside(path: Path, folder: Path) -> Path:
+    """A copy of ``path`` in ``folder`` (where the file lives), to check one written
+    elsewhere against the world it names."""
     import tempfile
 
-    fd, name = tempfile.mkstemp(suffix=".toml", prefix=".check-", dir=HERE)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(suffix=".toml", prefix=".check-", dir=folder)
     with open(fd, "w", encoding="utf-8") as f:
         f.write(path.read_text(encoding="utf-8"))
     return Path(name)

@@ -1,0 +1,52 @@
+"""A study over fleet sizes gets the fleet-sizing figure; one fleet size does not."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from desmrta.report.build import FLEET, build_report
+from desmrta.study.runner import run_study
+
+TINY = Path(__file__).resolve().parent / "data" / "tiny"
+
+
+def _study(tmp: Path, fleets: list[int]) -> Path:
+    names = []
+    for n in fleets:
+        robots = "".join(
+            f'[[robots]]\nid = "robot{i + 1}"\nstart = "{("dock_a", "dock_b")[i % 2]}"\n'
+            for i in range(n)
+        )
+        text = (
+            f'name = "tiny r{n}"\nworld = "{TINY}"\ntime_limit_s = 30.0\n{robots}'
+            '[[tasks]]\nid = "task1"\nlocation = "task_a"\n'
+            '[[humans]]\nid = "human1"\nroute = ["wp_a", "wp_b"]\n'
+        )
+        path = tmp / f"r{n}.toml"
+        path.write_text(text, encoding="utf-8")
+        names.append(f'"{path.name}"')
+    study = tmp / "fleet.toml"
+    study.write_text(
+        f'name = "fleet"\nscenarios = [{", ".join(names)}]\nstrategies = ["non-adaptive"]\n'
+        'perceptions = ["global"]\nruns = 2\nseed = 3\n',
+        encoding="utf-8",
+    )
+    return study
+
+
+def test_a_fleet_sizing_study_gets_the_fleet_figure(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_study(_study(tmp_path, [1, 2]), out, jobs=1, progress=False)
+    summary = build_report(out)
+    assert "img/fleet.png" in summary.files and "img/fleet.svg" in summary.files
+    page = (out / "report" / "index.html").read_text(encoding="utf-8")
+    assert FLEET in page
+    svg = (out / "report" / "img" / "fleet.svg").read_text(encoding="utf-8")
+    assert "1 people, N" in svg and "robots" in svg
+
+
+def test_one_fleet_size_gets_no_fleet_figure(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_study(_study(tmp_path, [2]), out, jobs=1, progress=False)
+    summary = build_report(out)
+    assert not any("fleet" in f for f in summary.files)
