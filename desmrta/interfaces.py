@@ -207,6 +207,56 @@ class HumanMotionModel(Factory, Protocol):
     ) -> list[Trajectory]: ...
 
 
+@dataclass(frozen=True)
+class ImposedAgent:
+    """A body a reactive crowd must walk around but does not move: a robot, or a person
+    another motion model walks. Its motion is imposed on the crowd step by step."""
+
+    id: str
+    xy: tuple[float, float]
+    #: the body's radius; ``None`` for a person (the model's own body radius)
+    radius_m: float | None
+
+
+class PedestrianStepper(Protocol):
+    """One run's reactive people, advanced a fixed step at a time by the kernel."""
+
+    @property
+    def dt_s(self) -> float:
+        """The model's own time step [s]."""
+        ...
+
+    def positions(self) -> FloatArray:
+        """(H, 2) where the model's people are now, in the order they were given."""
+        ...
+
+    def imposed_positions(self) -> FloatArray:
+        """(N, 2) where the model holds the imposed agents now (their stand-ins), in the
+        order they were given: how closely it follows the imposed motion is its error."""
+        ...
+
+    def step(self, imposed_xy: FloatArray) -> FloatArray:
+        """Advance ``dt_s`` while the imposed agents move to ``imposed_xy`` (N, 2); return
+        the people's (H, 2) positions at the step's end."""
+        ...
+
+
+@runtime_checkable
+class ReactiveHumanModel(HumanMotionModel, Protocol):
+    """A human motion model whose people react to each other and to the robots.
+
+    ``trajectories`` gives its plan (the walk with nobody in the way); a run steps
+    ``start``'s stepper instead, from a kernel process, so people see where robots are.
+    """
+
+    def start(
+        self,
+        humans: Sequence[ResolvedHuman],
+        ctx: HumanContext,
+        imposed: Sequence[ImposedAgent],
+    ) -> PedestrianStepper: ...
+
+
 # --- perception ---------------------------------------------------------------------------
 
 

@@ -5,18 +5,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from desmrta.errors import PluginError, SpecError, UserError
 from desmrta.interfaces import (
     HumanContext,
+    ImposedAgent,
     Metric,
     Navigator,
     Perceiver,
+    ReactiveHumanModel,
     ResolvedHuman,
     SocialCostShape,
     StrategyFactory,
     Trajectory,
 )
 from desmrta.people.crowd import Crowd
+from desmrta.people.reactive import ReactiveCrowd
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
 from desmrta.scenario.load import Scenario
@@ -29,7 +34,7 @@ class RunContext:
     scenario: Scenario
     streams: Streams
     navigator: Navigator
-    crowd: Crowd
+    crowd: Crowd | ReactiveCrowd
     perceiver: Perceiver
     social_cost: SocialCostShape
     strategy: StrategyFactory
@@ -65,7 +70,7 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
                 hint=f"no free path {width_m:g} m wide (robot diameter plus margins) connects "
                 f"task {task.id!r} to any robot's start",
             )
-    crowd = Crowd(_trajectories(scenario, registries, streams))
+    crowd = _crowd(scenario, registries, streams)
     perception = registries.perception.get(spec.perception)
     social = registries.social_cost.get(spec.social_cost)
     strategy = registries.strategies.entry(spec.strategy)
@@ -88,7 +93,88 @@ def build_context(scenario: Scenario, registries: Registries) -> RunContext:
     )
 
 
-def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> list[Trajectory]:
+def _human_context(scenario: Scenario, streams: Streams, model_name: str) -> HumanContext:
+    return HumanContext(
+        world=scenario.world,
+        rng=streams.get(f"humans/{model_name}"),
+        time_limit_s=scenario.spec.time_limit_s,
+        scenario_dir=scenario.file.parent,
+        scenario_file=scenario.file,
+        streams=streams,
+        params=scenario.plugin_params.get(model_name),
+    )
+
+
+def _crowd(scenario: Scenario, regs: Registries, streams: Streams) -> Crowd | ReactiveCrowd:
+    """The run's people: a closed-form :class:`Crowd` unless some walk under a reactive
+    model, which the kernel then steps (:class:`ReactiveCrowd`).
+
+    Raises:
+        UserError: two reactive models in one scenario, or recorded people (who enter and
+            leave) beside reactive ones.
+    """
+    spec = scenario.spec
+    reactive = sorted(
+        {
+            h.motion
+            for h in spec.humans
+            if isinstance(regs.human_motion.get(h.motion), ReactiveHumanModel)
+        }
+    )
+    if not reactive:
+        return Crowd(_trajectories(scenario, regs, streams))
+    index = {h.id: i for i, h in enumerate(spec.humans)}
+    if len(reactive) > 1:
+        second = next(h for h in spec.humans if h.motion == reactive[1])
+        raise UserError(
+            f"expected one reactive human motion model per scenario, found {reactive}: "
+            "people of one model cannot see those of another",
+            file=scenario.file,
+            field=f"humans[{index[second.id]}].motion",
+        )
+    name = reactive[0]
+    others = _trajectories(scenario, regs, streams, skip=name)
+    for traj in others:
+        if np.isfinite(traj.t_enter) or np.isfinite(traj.t_exit):
+            raise UserError(
+                f"expected every person beside {name!r} people present all run, found "
+                f"{traj.id!r}, who enters or leaves (a recording)",
+                file=scenario.file,
+                field=f"humans[{index[_entry_of(traj.id, set(index)) or traj.id]}].motion",
+            )
+    scripted = Crowd(others)
+    mine = [h for h in scenario.humans if h.spec.motion == name]
+    nav = spec.navigation
+    imposed = [
+        ImposedAgent(r.id, scenario.robot_starts[i], nav.robot_radius_m)
+        for i, r in enumerate(spec.robots)
+    ]
+    start = scripted.positions_at(np.zeros(1))[0]
+    imposed += [
+        ImposedAgent(pid, (float(start[j, 0]), float(start[j, 1])), None)
+        for j, pid in enumerate(scripted.ids)
+    ]
+    model = regs.human_motion.get(name)
+    assert isinstance(model, ReactiveHumanModel)
+    stepper = model.start(mine, _human_context(scenario, streams, name), imposed)
+    # scenario order: each entry's people where the entry is
+    entries = set(index)
+    order: dict[str, int] = {h.spec.id: index[h.spec.id] for h in mine}
+    for t in others:
+        order[t.id] = index[_entry_of(t.id, entries) or t.id]
+    ids = sorted(order, key=order.__getitem__)
+    col = {pid: j for j, pid in enumerate(ids)}
+    return ReactiveCrowd(
+        ids,
+        (scripted, [col[pid] for pid in scripted.ids]),
+        (stepper, [col[h.spec.id] for h in mine]),
+        n_robots=len(spec.robots),
+    )
+
+
+def _trajectories(
+    scenario: Scenario, regs: Registries, streams: Streams, skip: str | None = None
+) -> list[Trajectory]:
     """Every person's trajectory, in scenario order.
 
     A model returns one trajectory per entry with the entry's id, or — a recording — any
@@ -103,18 +189,11 @@ def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> lis
     groups: dict[str, list[ResolvedHuman]] = {}
     for h in scenario.humans:
         groups.setdefault(h.spec.motion, []).append(h)
+    groups.pop(skip or "", None)
     by_entry: dict[str, list[Trajectory]] = {h.id: [] for h in spec.humans}
     for model_name, humans in sorted(groups.items()):
         model = regs.human_motion.get(model_name)
-        ctx = HumanContext(
-            world=scenario.world,
-            rng=streams.get(f"humans/{model_name}"),
-            time_limit_s=spec.time_limit_s,
-            scenario_dir=scenario.file.parent,
-            scenario_file=scenario.file,
-            streams=streams,
-            params=scenario.plugin_params.get(model_name),
-        )
+        ctx = _human_context(scenario, streams, model_name)
         mine = {h.spec.id for h in humans}
         for traj in model.trajectories(humans, ctx):
             entry = traj.id if traj.id in mine else _entry_of(traj.id, mine)
@@ -133,6 +212,8 @@ def _trajectories(scenario: Scenario, regs: Registries, streams: Streams) -> lis
     out: list[Trajectory] = []
     source: dict[str, str] = {}
     for person in spec.humans:
+        if person.motion == skip:
+            continue
         for traj in by_entry[person.id]:
             if traj.id in source:
                 first = source[traj.id]

@@ -12,6 +12,7 @@ import simpy
 
 from desmrta.errors import InternalError, PluginError
 from desmrta.interfaces import LocalPlanner, LocalView, Navigator, SocialCostShape, Strategy
+from desmrta.people.reactive import ReactiveCrowd
 from desmrta.people.tracking import make_tracker
 from desmrta.sim.agent import RobotAgent, timer_process
 from desmrta.sim.comms import MessageBus
@@ -167,6 +168,9 @@ def simulate(ctx: RunContext, *, tracks: bool = False) -> RunOutcome:
     if run.failure_detection and len(run.robots) > 1:
         for i in range(len(run.robots)):
             env.process(heartbeat_process(env, run, i))
+    if isinstance(ctx.crowd, ReactiveCrowd):
+        # reactive people only: scripted ones stay a closed form, with no process
+        env.process(crowd_process(env, run, ctx.crowd))
     if tracks:
         env.process(sample_process(env, run, spec.trace.pose_step_s))
     monitor = Monitor(stop=env.event())
@@ -303,6 +307,25 @@ def control_process(
                     run.trace.event(now, kind, robot=robot.id, task=goal)
                 robot.drive(now, (float(cmd[0]), float(cmd[1])))
         yield env.timeout(period)
+
+
+def crowd_process(
+    env: simpy.Environment, run: Run, crowd: ReactiveCrowd
+) -> Generator[Any, None, None]:
+    """Steps the reactive people (SPEC §4) at their model's own ``dt_s``.
+
+    The step taken at ``k·dt`` computes the people at ``(k+1)·dt``, so whatever reads the
+    crowd between the two (perception, a control tick) finds it already known: the crowd
+    runs one step ahead and nobody waits for it. In that step each robot moves to where its
+    current motion puts it at ``(k+1)·dt``; a command given within the step reaches the
+    people a step late (at 0.5 m/s and dt = 0.05 s, at most 2.5 cm). A step is taken at
+    ``k·dt`` exactly (not by summing steps), so knot k is always at time ``k·dt``.
+    """
+    dt = crowd.dt_s
+    while True:
+        t_next = (crowd.knots + 1) * dt
+        crowd.advance(np.array([r.position(t_next) for r in run.robots]).reshape(-1, 2))
+        yield env.timeout(max(0.0, crowd.knots * dt - float(env.now)))
 
 
 def sample_process(env: simpy.Environment, run: Run, step_s: float) -> Generator[Any, None, None]:

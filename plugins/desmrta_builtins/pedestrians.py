@@ -1,0 +1,341 @@
+"""Human motion model ``jupedsim``: people who walk their routes around each other and the robots.
+
+The pedestrian dynamics are JuPedSim's (``jupedsim``, a maintained library with a C++ core):
+``params.jupedsim.model`` picks one of its operational models,
+
+- ``collision-free-speed`` — Tordeux et al.'s collision-free speed model
+  (``CollisionFreeSpeedModelV2``: the variant whose repulsion parameters are per agent);
+- ``social-force`` — Helbing and Molnár's social force model (``SocialForceModel``);
+- ``anticipation-velocity`` — Xu et al.'s anticipation velocity model
+  (``AnticipationVelocityModel``),
+
+each with JuPedSim's default parameters. The walkable area is the world's free space.
+
+A person walks the route a scripted person would (the same start delay and speed, drawn
+from the same stream ``human/<id>``; the same W/S/A dynamics and pauses), but as a JuPedSim
+agent steered waypoint by waypoint (a direct-steering journey: the strategic and tactical
+levels are ours, the operational level JuPedSim's), so it gives way. A waypoint is reached
+within ``arrive_m``; the last one of a walk (where the person then stands) within 5 cm.
+
+**Robots** (and people another model walks) are *imposed agents*. JuPedSim cannot place an
+agent (positions are read-only, and a new agent may not overlap an old one), so each is a
+stand-in agent that the model cannot push and that every step is sent exactly where the
+robot will be at the step's end: for the speed models a direct-steering agent whose
+repulsions are zero and whose desired speed is the distance to go over dt; for the social
+force model an agent of 10⁶ kg whose velocity is set to it. People see the stand-ins as
+any other agent of the model. A stand-in falls behind only where its own model forbids
+the step: the speed models stop an agent about to touch another (a robot driving into a
+person's body), and a robot's command given within a step reaches the people one step
+late (:func:`desmrta.sim.kernel.crowd_process`). ``docs/performance.md`` gives the
+measured error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import jupedsim as jps
+import numpy as np
+import shapely
+
+from desmrta import (
+    FloatArray,
+    HumanContext,
+    HumanMotionModel,
+    ImposedAgent,
+    Registry,
+    ResolvedHuman,
+    SpecError,
+    Trajectory,
+    hookimpl,
+    spec_field,
+)
+from desmrta_builtins.humans import ScriptedHumans, draw
+
+XY = tuple[float, float]
+
+#: the last waypoint of a walk (where the person then stands) is reached this close
+STAND_ARRIVE_M = 0.05
+#: the social force stand-in's mass [kg]: people's forces on it move it by < 1 µm a step
+STAND_IN_MASS_KG = 1e6
+
+
+@dataclass(frozen=True)
+class JuPedSimParams:
+    """Parameters of ``jupedsim`` (``[params.jupedsim]``)."""
+
+    model: Literal["collision-free-speed", "social-force", "anticipation-velocity"] = spec_field(
+        "collision-free-speed",
+        doc="JuPedSim operational model: collision-free-speed, social-force or "
+        "anticipation-velocity",
+    )
+    dt_s: float = spec_field(
+        0.05, gt=0.0, le=0.1, doc="JuPedSim's time step (its own default is 0.01 s)"
+    )
+    radius_m: float = spec_field(0.25, gt=0.0, le=0.5, doc="a person's body radius")
+    arrive_m: float = spec_field(
+        0.3, gt=0.0, le=2.0, doc="a waypoint on the way is reached within this distance"
+    )
+
+
+class _Walk:
+    """One person's plan: which waypoint next, how fast, when to stand."""
+
+    def __init__(self, human: ResolvedHuman, delay_s: float, speed_mps: float, until_s: float):
+        h = human.spec
+        self.route = [(float(x), float(y)) for x, y in human.route_xy]
+        n = len(self.route)
+        self.pauses = list(h.pauses_s) + [0.0] * (n - len(h.pauses_s))
+        self.speed = speed_mps
+        # a pause at the first waypoint only adds to the start delay, as scripted
+        self.hold_until = delay_s + self.pauses[0]
+        self.until_s = until_s
+        self.back_and_forth = h.dynamics == "A"
+        self.cycles = h.cycles
+        self.legs = 0
+        self.step = 1
+        self.j: int | None = 1 if n > 1 else None
+
+    def last(self) -> bool:
+        """The current target is where the person will stand."""
+        if self.j is None:
+            return True
+        if not self.back_and_forth:
+            return self.j == len(self.route) - 1
+        return bool(self.cycles) and self.legs + 1 >= self.cycles
+
+    def arrive(self, t: float) -> None:
+        assert self.j is not None
+        self.hold_until = t + self.pauses[self.j]
+        self.legs += 1
+        if self.last():
+            self.j = None
+            return
+        nxt = self.j + self.step
+        if not 0 <= nxt < len(self.route):
+            self.step = -self.step
+            nxt = self.j + self.step
+        self.j = nxt
+
+    def command(self, t: float, xy: XY, arrive_m: float) -> tuple[XY | None, float]:
+        """Target and desired speed at ``t`` from ``xy`` (``None``: stand)."""
+        if self.j is None or t < self.hold_until:
+            return None, 0.0
+        target = self.route[self.j]
+        reach = STAND_ARRIVE_M if self.last() else arrive_m
+        if math.hypot(target[0] - xy[0], target[1] - xy[1]) <= reach:
+            self.arrive(t)
+            return self.command(t, xy, arrive_m)
+        return target, self.speed
+
+
+class JuPedSimCrowd:
+    """One run's JuPedSim simulation: the people, and the imposed agents' stand-ins."""
+
+    def __init__(
+        self,
+        params: JuPedSimParams,
+        walkable: Any,
+        people: Sequence[tuple[ResolvedHuman, _Walk]],
+        imposed: Sequence[ImposedAgent],
+        file: Any,
+        seed: int,
+    ):
+        self.params = params
+        self._dt = params.dt_s
+        self.kind = params.model
+        if self.kind == "social-force":
+            model: Any = jps.SocialForceModel()
+        elif self.kind == "anticipation-velocity":
+            model = jps.AnticipationVelocityModel(rng_seed=seed)
+        else:
+            model = jps.CollisionFreeSpeedModelV2()
+        self.sim = jps.Simulation(model=model, geometry=walkable, dt=self._dt)
+        stage = self.sim.add_direct_steering_stage()
+        self._journey = self.sim.add_journey(jps.JourneyDescription([stage]))
+        self._stage = stage
+        self._t = 0.0
+        self._imposed: list[int] = []
+        for a in imposed:
+            radius = params.radius_m if a.radius_m is None else a.radius_m
+            field = f"robots[{len(self._imposed)}].start" if a.radius_m is not None else a.id
+            self._imposed.append(
+                self._add(a.xy, radius, 0.0, stand_in=True, file=file, field=field)
+            )
+        self._walks = [w for _, w in people]
+        self._people: list[int] = []
+        for h, w in people:
+            self._people.append(
+                self._add(
+                    w.route[0],
+                    params.radius_m,
+                    0.0,
+                    stand_in=False,
+                    file=file,
+                    field=f"{h.field_path}.route[0]",
+                )
+            )
+        self._target: dict[int, XY | None] = {}
+        self._speed: dict[int, float] = {}
+
+    @property
+    def dt_s(self) -> float:
+        return self._dt
+
+    def _agent_parameters(self, xy: XY, radius: float, stand_in: bool) -> Any:
+        common = {
+            "position": xy,
+            "radius": radius,
+            "journey_id": self._journey,
+            "stage_id": self._stage,
+            "desired_speed": 0.0,
+        }
+        if self.kind == "social-force":
+            if stand_in:
+                return jps.SocialForceModelAgentParameters(**common, mass=STAND_IN_MASS_KG)
+            return jps.SocialForceModelAgentParameters(**common)
+        if self.kind == "anticipation-velocity":
+            if stand_in:
+                # no repulsion, no wall buffer, and a reaction within one step: it goes
+                # where it is sent
+                return jps.AnticipationVelocityModelAgentParameters(
+                    **common,
+                    strength_neighbor_repulsion=0.0,
+                    wall_buffer_distance=0.0,
+                    reaction_time=min(self._dt, 1.0),
+                    anticipation_time=0.0,
+                    time_gap=0.1,
+                )
+            return jps.AnticipationVelocityModelAgentParameters(**common)
+        if stand_in:
+            return jps.CollisionFreeSpeedModelV2AgentParameters(
+                **common,
+                strength_neighbor_repulsion=0.0,
+                strength_geometry_repulsion=0.0,
+                time_gap=0.1,
+            )
+        return jps.CollisionFreeSpeedModelV2AgentParameters(**common)
+
+    def _add(
+        self, xy: XY, radius: float, speed: float, *, stand_in: bool, file: Any, field: str
+    ) -> int:
+        try:
+            return int(self.sim.add_agent(self._agent_parameters(xy, radius, stand_in)))
+        except RuntimeError as exc:
+            # JuPedSim refuses a body that overlaps another or a wall: a user's placement
+            raise SpecError(
+                file=file,
+                field=field,
+                expected=f"a place where a body of radius {radius:g} m fits, clear of walls "
+                "and of every robot and person",
+                found=list(xy),
+                hint=f"JuPedSim: {exc}",
+            ) from None
+
+    def positions(self) -> FloatArray:
+        return np.array([self.sim.agent(i).position for i in self._people]).reshape(-1, 2)
+
+    def imposed_positions(self) -> FloatArray:
+        return np.array([self.sim.agent(i).position for i in self._imposed]).reshape(-1, 2)
+
+    def step(self, imposed_xy: FloatArray) -> FloatArray:
+        dt = self._dt
+        for aid, (x, y) in zip(self._imposed, np.asarray(imposed_xy, dtype=float), strict=True):
+            agent = self.sim.agent(aid)
+            px, py = agent.position
+            d = math.hypot(x - px, y - py)
+            speed = min(d / dt, 10.0)
+            if self.kind == "social-force":
+                # the velocity is the stand-in's state: set it to the step's displacement;
+                # a desired velocity equal to it leaves no driving force to change it
+                agent.model.velocity = ((x - px) / dt, (y - py) / dt)
+            if d > 1e-9:
+                agent.target = (float(x), float(y))
+            agent.model.desired_speed = speed if d > 1e-9 else 0.0
+        out = self.positions()
+        for k, (aid, walk) in enumerate(zip(self._people, self._walks, strict=True)):
+            target, speed = walk.command(self._t, (out[k, 0], out[k, 1]), self.params.arrive_m)
+            if target != self._target.get(aid) or speed != self._speed.get(aid):
+                agent = self.sim.agent(aid)
+                if target is not None:
+                    agent.target = target
+                agent.model.desired_speed = speed
+                self._target[aid], self._speed[aid] = target, speed
+        self.sim.iterate()
+        self._t += dt
+        return self.positions()
+
+
+class JuPedSimHumans:
+    """Reactive people walking their scripted routes under a JuPedSim model."""
+
+    Params = JuPedSimParams
+
+    def trajectories(self, humans: Sequence[ResolvedHuman], ctx: HumanContext) -> list[Trajectory]:
+        """The plan: each walk as it would be with nobody in the way (the scripted twin)."""
+        _check_routes(humans, ctx)
+        return ScriptedHumans().trajectories(humans, ctx)
+
+    def start(
+        self, humans: Sequence[ResolvedHuman], ctx: HumanContext, imposed: Sequence[ImposedAgent]
+    ) -> JuPedSimCrowd:
+        params = ctx.params if isinstance(ctx.params, JuPedSimParams) else JuPedSimParams()
+        _check_routes(humans, ctx)
+        people = []
+        for h in humans:
+            rng = ctx.streams.get(f"human/{h.spec.id}")
+            delay = draw(h.spec.start_delay_s, rng)  # the scripted twin's draws, in its order
+            speed = draw(h.spec.speed_mps, rng)
+            people.append((h, _Walk(h, delay, speed, ctx.time_limit_s)))
+        seed = int(ctx.rng.integers(0, 2**63))
+        return JuPedSimCrowd(params, ctx.world.free, people, imposed, ctx.scenario_file, seed)
+
+
+def _check_routes(humans: Sequence[ResolvedHuman], ctx: HumanContext) -> None:
+    """Every route has waypoints (two for A) and every leg lies in the walkable area."""
+    free = ctx.world.free
+    for h in humans:
+        route = h.route_xy
+        if not route:
+            raise SpecError(
+                file=ctx.scenario_file,
+                field=f"{h.field_path}.route",
+                expected="at least one waypoint",
+                found=[],
+            )
+        if h.spec.dynamics == "A" and len(route) < 2:
+            raise SpecError(
+                file=ctx.scenario_file,
+                field=f"{h.field_path}.route",
+                expected="at least two waypoints for dynamics 'A' (back and forth)",
+                found=[list(p) for p in route],
+            )
+        for j in range(len(route) - 1):
+            if not free.covers(shapely.LineString([route[j], route[j + 1]])):
+                raise SpecError(
+                    file=ctx.scenario_file,
+                    field=f"{h.field_path}.route",
+                    expected="every leg in the walkable area (the world's free space)",
+                    found=f"the leg from {list(route[j])} to {list(route[j + 1])} crossing a "
+                    "wall or obstacle",
+                    hint='add a waypoint (e.g. at the door), or use routing = "graph"',
+                )
+        if not free.covers(shapely.Point(route[0])):
+            raise SpecError(
+                file=ctx.scenario_file,
+                field=f"{h.field_path}.route[0]",
+                expected="a start in the walkable area",
+                found=list(route[0]),
+            )
+
+
+@hookimpl
+def desmrta_register_human_motion(registry: Registry[HumanMotionModel]) -> None:
+    registry.register(
+        "jupedsim",
+        JuPedSimHumans(),
+        description="reactive people on their routes under a JuPedSim pedestrian model",
+    )
