@@ -59,6 +59,13 @@ XY = tuple[float, float]
 
 #: the last waypoint of a walk (where the person then stands) is reached this close
 STAND_ARRIVE_M = 0.05
+#: the walkable area is the free space opened by this much, then simplified to this [m]
+OPENING_M = 0.01
+SIMPLIFY_M = 0.02
+#: a stand-in farther than this from where it was sent is put there [m]
+REPLACE_M = 0.01
+#: the radius a stand-in is added with before it gets its body's
+POINT_M = 0.001
 #: the social force stand-in's mass [kg]: people's forces on it move it by < 1 µm a step
 STAND_IN_MASS_KG = 1e6
 
@@ -158,10 +165,19 @@ class JuPedSimCrowd:
         self._journey = self.sim.add_journey(jps.JourneyDescription([stage]))
         self._stage = stage
         self._t = 0.0
-        self._imposed: list[int] = []
-        for a in imposed:
+        # a body outside the people's walkable area (a robot in a part of the map no person
+        # can reach) gets no stand-in: it stays where it was last sent
+        self._imposed: list[int | None] = []
+        self._radius = [params.radius_m if a.radius_m is None else a.radius_m for a in imposed]
+        #: how many times a stand-in was put back where it was sent
+        self.replaced = 0
+        self._sent = np.array([a.xy for a in imposed], dtype=float).reshape(-1, 2)
+        for i, a in enumerate(imposed):
             radius = params.radius_m if a.radius_m is None else a.radius_m
-            field = f"robots[{len(self._imposed)}].start" if a.radius_m is not None else a.id
+            if not walkable.covers(shapely.Point(a.xy)):
+                self._imposed.append(None)
+                continue
+            field = f"robots[{i}].start" if a.radius_m is not None else f"humans ({a.id!r})"
             self._imposed.append(
                 self._add(a.xy, radius, 0.0, stand_in=True, file=file, field=field)
             )
@@ -239,11 +255,18 @@ class JuPedSimCrowd:
         return np.array([self.sim.agent(i).position for i in self._people]).reshape(-1, 2)
 
     def imposed_positions(self) -> FloatArray:
-        return np.array([self.sim.agent(i).position for i in self._imposed]).reshape(-1, 2)
+        out = self._sent.copy()
+        for k, aid in enumerate(self._imposed):
+            if aid is not None:
+                out[k] = self.sim.agent(aid).position
+        return out
 
     def step(self, imposed_xy: FloatArray) -> FloatArray:
         dt = self._dt
-        for aid, (x, y) in zip(self._imposed, np.asarray(imposed_xy, dtype=float), strict=True):
+        self._sent = np.asarray(imposed_xy, dtype=float).reshape(-1, 2).copy()
+        for aid, (x, y) in zip(self._imposed, self._sent, strict=True):
+            if aid is None:
+                continue
             agent = self.sim.agent(aid)
             px, py = agent.position
             d = math.hypot(x - px, y - py)
@@ -266,7 +289,32 @@ class JuPedSimCrowd:
                 self._target[aid], self._speed[aid] = target, speed
         self.sim.iterate()
         self._t += dt
+        self._replace_lagging()
         return self.positions()
+
+    def _replace_lagging(self) -> None:
+        """Put a stand-in its model held back (two robots' stand-ins touching stop each
+        other) where it was sent: a new agent, added while both old and new are shrunk to
+        a point (JuPedSim refuses an agent that touches another), then given the body's
+        radius; the old one goes at the start of the next step, before any interaction."""
+        for k, aid in enumerate(self._imposed):
+            if aid is None:
+                continue
+            agent = self.sim.agent(aid)
+            x, y = self._sent[k]
+            px, py = agent.position
+            if math.hypot(x - px, y - py) <= REPLACE_M:
+                continue
+            agent.model.radius = POINT_M
+            try:
+                new = int(self.sim.add_agent(self._agent_parameters((x, y), POINT_M, True)))
+            except RuntimeError:
+                agent.model.radius = self._radius[k]  # a person is on the spot: next step
+                continue
+            self.sim.agent(new).model.radius = self._radius[k]
+            self.sim.mark_agent_for_removal(aid)
+            self._imposed[k] = new
+            self.replaced += 1
 
 
 class JuPedSimHumans:
@@ -291,7 +339,35 @@ class JuPedSimHumans:
             speed = draw(h.spec.speed_mps, rng)
             people.append((h, _Walk(h, delay, speed, ctx.time_limit_s)))
         seed = int(ctx.rng.integers(0, 2**63))
-        return JuPedSimCrowd(params, ctx.world.free, people, imposed, ctx.scenario_file, seed)
+        walkable = _walkable(ctx.world.free, humans, ctx)
+        return JuPedSimCrowd(params, walkable, people, imposed, ctx.scenario_file, seed)
+
+
+def _walkable(free: Any, humans: Sequence[ResolvedHuman], ctx: HumanContext) -> Any:
+    """The connected part of the free space the people walk in (JuPedSim walks one).
+
+    Raises:
+        SpecError: a person starts in another part (the people of a run share one area).
+    """
+    # JuPedSim's geometry builder crashes (a segfault, in 1.4.2) on holes that touch at a
+    # point, as a polygonised occupancy map has; an opening by 1 cm separates them, and the
+    # simplification keeps its triangulation small (walls move by at most 2 cm)
+    opened = free.buffer(-OPENING_M, quad_segs=2).buffer(OPENING_M, quad_segs=2)
+    parts = list(getattr(opened.simplify(SIMPLIFY_M), "geoms", [opened.simplify(SIMPLIFY_M)]))
+    if len(parts) == 1:
+        return parts[0]
+    starts = [shapely.Point(h.route_xy[0]) for h in humans]
+    part = max(parts, key=lambda g: sum(g.covers(p) for p in starts))
+    for h, p in zip(humans, starts, strict=True):
+        if not part.covers(p):
+            raise SpecError(
+                file=ctx.scenario_file,
+                field=f"{h.field_path}.route[0]",
+                expected="a start in the part of the free space where the other people walk",
+                found=list(h.route_xy[0]),
+                hint="JuPedSim walks one connected area",
+            )
+    return part
 
 
 def _check_routes(humans: Sequence[ResolvedHuman], ctx: HumanContext) -> None:

@@ -106,6 +106,40 @@ def _near(
     return [round(float(p[0]), 2), round(float(p[1]), 2)]
 
 
+def task_lines(
+    rng: np.random.Generator,
+    spots: dict[str, tuple[tuple[float, float], str]],
+    free: np.ndarray,
+    rooms: list[str],
+    tasks: int,
+    known: int,
+    call_in_s: tuple[float, float],
+) -> list[str]:
+    """``[[tasks]]`` tables: ``known`` at the start, the rest called in over ``call_in_s``."""
+    out: list[str] = []
+    calls = np.sort(rng.uniform(*call_in_s, size=tasks - known))
+    # the rooms in turn, in a drawn order; a room with no place left is skipped (a small
+    # theatre holds two or three deliveries)
+    turn = [rooms[k] for k in rng.permutation(len(rooms))]
+    used: list[list[float]] = []
+    k = 0
+    for j in range(tasks):
+        for _ in range(len(turn)):
+            room = turn[k % len(turn)]
+            k += 1
+            xy = _near(free, spots[room][0], 1.5, rng, avoid=used)
+            if xy:
+                break
+        else:
+            raise SystemExit("no room has a free place left for a delivery")
+        used.append(xy)
+        out += ["[[tasks]]", f'id = "task{j + 1}"', f"location = [{xy[0]}, {xy[1]}]"]
+        if j >= known:
+            out.append(f"release_s = {round(float(calls[j - known]), 1)}")
+        out.append("")
+    return out
+
+
 def scenario(robots: int, rng: np.random.Generator) -> str:
     spots = _spots()
     free = _free_points(0.3)
@@ -168,26 +202,7 @@ def scenario(robots: int, rng: np.random.Generator) -> str:
     ]
     for i, at in enumerate(robot_at):
         out += ["[[robots]]", f'id = "robot{i + 1}"', f"start = {at}", "heading_deg = 90.0", ""]
-    calls = np.sort(rng.uniform(*CALL_IN_S, size=TASKS - KNOWN))
-    # the rooms in turn, in a drawn order; a room with no place left is skipped (a small
-    # theatre holds two or three deliveries)
-    turn = [rooms[k] for k in rng.permutation(len(rooms))]
-    used: list[list[float]] = []
-    k = 0
-    for j in range(TASKS):
-        for _ in range(len(turn)):
-            room = turn[k % len(turn)]
-            k += 1
-            xy = _near(free, spots[room][0], 1.5, rng, avoid=used)
-            if xy:
-                break
-        else:
-            raise SystemExit("no room has a free place left for a delivery")
-        used.append(xy)
-        out += ["[[tasks]]", f'id = "task{j + 1}"', f"location = [{xy[0]}, {xy[1]}]"]
-        if j >= KNOWN:
-            out.append(f"release_s = {round(float(calls[j - KNOWN]), 1)}")
-        out.append("")
+    out += task_lines(rng, spots, free, rooms, TASKS, KNOWN, CALL_IN_S)
     for lines in humans:
         out += ["[[humans]]", *lines, ""]
     return "\n".join(out)

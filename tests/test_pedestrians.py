@@ -1,0 +1,123 @@
+"""The ``jupedsim`` human motion model: people who give way, and never overlap (issue 13)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from desmrta.api import prepare
+from desmrta.cli.main import cli
+from desmrta.people.reactive import ReactiveCrowd
+from desmrta.sim.context import build_context
+from desmrta.sim.kernel import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).parent / "data" / "reactive"
+PERSON_RADIUS_M = 0.25  # params.jupedsim.radius_m's default
+ROBOT_RADIUS_M = 0.325  # navigation.robot_radius_m's default
+
+
+def _run(path: Path, seed: int = 0) -> tuple[dict, list[dict], object]:
+    scenario, regs = prepare(path, seed=seed)
+    ctx = build_context(scenario, regs)
+    out = simulate(ctx)
+    return dict(out.record), out.trace, ctx
+
+
+def _poses(trace: list[dict], key: str) -> tuple[np.ndarray, list[str], np.ndarray]:
+    poses = [e for e in trace if e["kind"] == "poses"]
+    ids = sorted(poses[0][key])
+    return (
+        np.array([e["t"] for e in poses]),
+        ids,
+        np.array([[e[key][i] for i in ids] for e in poses]),
+    )
+
+
+def _offset_at_crossing(path: Path) -> float:
+    """The walker's sideways distance from its straight line (x = 3) where it passes the
+    robot's y, read from the trace."""
+    _, trace, _ = _run(path)
+    _, _, humans = _poses(trace, "humans")
+    _, _, robots = _poses(trace, "robots")
+    walker = humans[:, 0]
+    k = int(np.argmin(np.abs(walker[:, 1] - robots[:, 0, 1])))
+    return float(abs(walker[k, 0] - 3.0))
+
+
+def test_a_reactive_person_walking_head_on_steps_aside_where_the_scripted_one_does_not():
+    assert _offset_at_crossing(DATA / "head-on.toml") >= 0.3
+    assert _offset_at_crossing(DATA / "head-on-scripted.toml") < 0.05
+
+
+def _clearances(path: Path, seed: int) -> tuple[dict, float, float]:
+    record, trace, ctx = _run(path, seed)
+    assert isinstance(ctx.crowd, ReactiveCrowd)  # type: ignore[attr-defined]
+    _, _, humans = _poses(trace, "humans")
+    _, _, robots = _poses(trace, "robots")
+    d = np.linalg.norm(humans[:, :, None] - humans[:, None, :], axis=-1)
+    iu = np.triu_indices(humans.shape[1], 1)
+    people = float(d[:, iu[0], iu[1]].min()) if len(iu[0]) else np.inf
+    robot = float(np.linalg.norm(humans[:, :, None] - robots[:, None, :], axis=-1).min())
+    return record, people, robot
+
+
+def _assert_sound(path: Path, seed: int) -> None:
+    record, people, robot = _clearances(path, seed)
+    assert record["finished"], (seed, record["invariant_details"])
+    inv = record["invariants"]
+    assert inv["unique_owner"] and inv["no_duplicate_execution"] and inv["no_lost_task"]
+    assert not inv["deadlock"] and not inv["livelock"]
+    assert people >= 2 * PERSON_RADIUS_M - 0.01, (seed, people)
+    assert robot >= PERSON_RADIUS_M + ROBOT_RADIUS_M - 0.01, (seed, robot)
+
+
+W_2_12_1 = ROOT / "worlds" / "ipol" / "w-2-12-1-reactive.toml"
+HOSPITAL = ROOT / "worlds" / "aws-hospital" / "crowd-50-reactive.toml"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_reactive_w_2_12_1_people_never_overlap_each_other_or_the_robots(seed):
+    _assert_sound(W_2_12_1, seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(10))
+def test_reactive_w_2_12_1_over_ten_seeds(seed):
+    _assert_sound(W_2_12_1, seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(10))
+def test_reactive_hospital_over_ten_seeds(seed):
+    _assert_sound(HOSPITAL, seed)
+
+
+def test_the_same_seed_gives_the_same_record():
+    a, _, _ = _run(W_2_12_1, 3)
+    b, _, _ = _run(W_2_12_1, 3)
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "fragment"),
+    [
+        ("bad-unknown-model", "params.jupedsim.model", "unknown value 'helbing'"),
+        ("bad-leg-through-wall", "humans[0].route", "expected every leg in the walkable area"),
+    ],
+)
+@pytest.mark.parametrize("command", ["run", "validate"])
+def test_bad_jupedsim_input_exits_2_naming_file_and_field(name, field, fragment, command, tmp_path):
+    path = DATA / f"{name}.toml"
+    out = tmp_path / "out"
+    args = [command, str(path)] + (["--json", "--out", str(out)] if command == "run" else [])
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 2, result.output
+    assert result.stdout == ""
+    assert "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"error: {path}: {field}: "), result.stderr
+    assert fragment in result.stderr
+    assert not out.exists()
