@@ -162,7 +162,7 @@ def fleet_plot(
     fig.legend(handles, names_, loc="upper right", ncols=min(len(names_), 3))
     fig.suptitle(f"{title}: {len(rows)} runs (median, band: interquartile range)", x=0.02,
                  ha="left")  # fmt: skip
-    inches(fig, fig_w, fig_h, left=0.8, right=0.15, top=1.2, bottom=0.6, gap_h=0.9)
+    inches(fig, fig_w, fig_h, left=0.8, right=0.15, top=0.95, bottom=0.6, gap_h=0.9)
     return save(fig, png)
 
 
