@@ -171,10 +171,11 @@ class Robot:
         lo, hi = max(0, i0 - 20), min(len(self.path) - 1, i0 + 200)
         a = self.path[lo:hi]
         ab = self.path[lo + 1 : hi + 1] - a
-        p = np.array(xy)
+        pa = np.array(xy) - a
         len2 = np.einsum("ij,ij->i", ab, ab)
-        w = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
-        d = a + w[:, None] * ab - p
+        # np.minimum/maximum rather than np.clip: this runs every control tick
+        w = np.minimum(np.maximum(np.einsum("ij,ij->i", pa, ab) / np.maximum(len2, 1e-300), 0), 1)
+        d = w[:, None] * ab - pa
         k = int(np.argmin(np.einsum("ij,ij->i", d, d)))
         return float(self._cum[lo + k] + w[k] * math.sqrt(len2[k]))
 

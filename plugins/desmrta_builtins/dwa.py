@@ -43,9 +43,22 @@ from desmrta import (
     hookimpl,
     spec_field,
 )
+from desmrta.maps import OccupancyGrid
 from desmrta_builtins.navigation import FMMNavigation, FMMNavigator, FMMParams
 
 XY = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class _Tracks:
+    """The robot's tracks near it at one tick: means (H, 1 + K, 2) and covariance entries
+    (H, 1 + K) now and at each rollout time, and the velocity (H, 2) each keeps."""
+
+    mean: FloatArray
+    xx: FloatArray
+    xy: FloatArray
+    yy: FloatArray
+    vel: FloatArray
 
 
 @dataclass(frozen=True)
@@ -73,6 +86,12 @@ class DWAParams(FMMParams):
     resume_progress_m: float = spec_field(
         0.05, ge=0.0, doc="a waiting robot sets off when a rollout gains this much"
     )
+    track_gate_m: float = spec_field(
+        0.5,
+        gt=0.0,
+        le=2.0,
+        doc="a laser return takes the velocity of the robot's track nearest it within this",
+    )
     social_sigma_m: float = spec_field(
         0.5, gt=0.0, doc="σ of the social Gaussian in the social cost (SPEC §6: σ_s)"
     )
@@ -87,10 +106,41 @@ class DWAParams(FMMParams):
     weight_speed: float = spec_field(0.1, ge=0.0, doc="score of speed")
 
 
+@dataclass(frozen=True)
+class PaddedGrid:
+    """The inflated grid's masks, flattened and padded by more than any rollout (5 m/s,
+    the fastest robot a scenario may declare, over the horizon) or laser ray reaches, so
+    the points of a tick need no bounds test; once per grid and reach, not per run."""
+
+    origin: FloatArray  # (2,) the padded grid's corner [m]
+    cols: int
+    navigable: np.ndarray  # off the map: not navigable
+    clearance_m: FloatArray  # off the map: -inf
+    free: np.ndarray  # off the map the lasers see through (nothing there to block them)
+
+    @classmethod
+    def of(cls, grid: OccupancyGrid, params: DWAParams) -> PaddedGrid:
+        reach_m = max(5.0 * params.horizon_s, params.laser_range_m)
+        pad = math.ceil(reach_m / grid.resolution_m) + 2
+        return cls(
+            origin=np.asarray(grid.origin, dtype=float) - pad * grid.resolution_m,
+            cols=int(grid.shape[1]) + 2 * pad,
+            navigable=np.pad(grid.navigable, pad, constant_values=False).ravel(),
+            clearance_m=np.pad(grid.clearance_m, pad, constant_values=-np.inf).ravel(),
+            free=np.pad(grid.free, pad, constant_values=True).ravel(),
+        )
+
+
 class DWANavigator:
     """The ``fmm`` navigator's distances and paths, and a DWA that steers along them."""
 
-    def __init__(self, fmm: FMMNavigator, nav: NavigationSpec, params: DWAParams):
+    def __init__(
+        self,
+        fmm: FMMNavigator,
+        nav: NavigationSpec,
+        params: DWAParams,
+        padded: PaddedGrid | None = None,
+    ):
         self.fmm = fmm
         self.grid = fmm.grid
         self.nav = nav
@@ -100,10 +150,23 @@ class DWANavigator:
         n = params.samples
         self._unit = np.stack(np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n)), -1)
         self._unit = self._unit.reshape(-1, 2)
+        self._tk3 = self._tk[None, :, None]
+        #: now and every rollout time, for one prediction of the tracks a tick
+        self._t0k: FloatArray = np.concatenate(([0.0], self._tk))
         self._los_w = np.linspace(0.0, 1.0, 24)[1:-1]
         g = self.grid
-        self._origin = np.array(g.origin)
-        self._shape = np.array(g.shape)
+        self._ox, self._oy = float(g.origin[0]), float(g.origin[1])
+        self._nr, self._nc = int(g.shape[0]), int(g.shape[1])
+        self._origin: FloatArray = np.array([self._ox, self._oy])
+        self._spacing = max(nav.spacing_m, 1e-3)
+        self._reach = max(2, int(3.0 / self._spacing))
+        self._inv_res = 1.0 / g.resolution_m
+        pad = padded if padded is not None else PaddedGrid.of(g, params)
+        self._pad_origin = pad.origin
+        self._ncp = pad.cols
+        self._nav_pad = pad.navigable
+        self._clear_pad = pad.clearance_m
+        self._free_pad = pad.free
 
     # -- the global part: fmm's own -------------------------------------------------------
 
@@ -119,14 +182,21 @@ class DWANavigator:
     # -- the local planner ----------------------------------------------------------------
 
     def command(self, view: LocalView) -> tuple[float, float] | None:
+        # one context a tick, not one per operation: the field is inf off the inflated grid
+        # (inf·0 in its interpolation), and absent people are NaN rows
+        with np.errstate(invalid="ignore"):
+            return self._command(view)
+
+    def _command(self, view: LocalView) -> tuple[float, float] | None:
         p = self.params
         x0 = view.xy
+        x0x, x0y = float(x0[0]), float(x0[1])
         end = view.path[-1]
-        d_end = math.hypot(end[0] - x0[0], end[1] - x0[1])
+        d_end = math.hypot(float(end[0]) - x0x, float(end[1]) - x0y)
         if d_end <= p.goal_tolerance_m:
             return None
-        field = self.fmm.field(view.goal)
-        f0 = float(self._field_at(field.values, x0[None])[0])
+        values = self.fmm.field(view.goal).values
+        f0 = self._field_point(values, x0x, x0y)
         vmax = view.speed_mps
         # brake for the goal: never faster than stopping at the end allows
         to_go = max(d_end, f0 if math.isfinite(f0) else 0.0)
@@ -136,37 +206,68 @@ class DWANavigator:
             # the last step: land on the end of the path (the field is too coarse to tell
             # the last centimetres apart)
             vel = np.vstack([vel, ((end - x0) / view.period_s)[None]])
-        pts = x0 + vel[:, None, :] * self._tk[None, :, None]  # (S, K, 2)
-        bad = self._wall_bad(pts, x0)
-        obs, clear = self._laser(view)
-        near = np.zeros(len(vel))
-        if len(obs):
-            d = np.linalg.norm(pts[:, :, None, :] - obs[None, None], axis=-1)  # (S, K, M)
-            d0 = np.linalg.norm(x0 - obs, axis=-1)
-            bad |= (d < np.minimum(clear, d0 - 1e-6)).any(axis=-1)
-        k_n = len(self._tk)
-        good = np.where(bad.any(axis=1), bad.argmax(axis=1), k_n)  # points before the first bad
+        n_s, k_n = len(vel), len(self._tk)
+        pts = x0 + vel[:, None, :] * self._tk3  # (S, K, 2)
+        static_bad = self._off_grid(pts, x0x, x0y)  # (S, K)
+        tracks = self._tracks(view)
+        obs, clear, drift = self._laser(view, tracks)
+        dyn_bad = np.zeros((n_s, k_n), dtype=bool)
         speed = np.hypot(vel[:, 0], vel[:, 1])
-        free_m = speed * good * p.rollout_step_s
+        passive_ok: np.ndarray | bool = True
+        if len(obs):
+            # where each return will be at each rollout time: people the robot tracks as
+            # walking at their track's velocity, everything else where the laser sees it
+            o = obs + self._tk[:, None, None] * drift  # (K, M, 2)
+            rel = pts[:, :, None, :] - o  # (S, K, M, 2)
+            d = np.sqrt(np.einsum("skmi,skmi->skm", rel, rel))
+            r0 = obs - x0
+            d0 = np.sqrt(np.einsum("mi,mi->m", r0, r0))
+            # from inside a standing thing's clearance (someone walked up and stopped)
+            # only not closing in is fine, so the robot backs off rather than freezes; a
+            # walking person inside it is waited for (below: passive safety)
+            walking = drift.any(axis=1)
+            need = np.where(walking, clear, np.minimum(clear, d0 - 1e-6))
+            hit = d < need
+            if not walking.all():
+                static_bad = static_bad | hit[..., ~walking].any(axis=-1)
+            if walking.any():
+                dyn_bad = np.asarray(hit[..., walking].any(axis=-1))
+                passive_ok = self._passive(vel, speed, o[:, walking], clear[walking], view)
+        first_s = np.where(static_bad.any(axis=1), static_bad.argmax(axis=1), k_n)
+        first_d = np.where(dyn_bad.any(axis=1), dyn_bad.argmax(axis=1), k_n)
+        # a wall or a standing obstacle: fine if the robot can still brake before it (the
+        # rollout's first point too close is beyond one period and the braking distance);
+        # a walking person keeps walking while the robot brakes: fine if the robot, braking
+        # after one period, is at rest before it comes too close to their predicted
+        # positions (passive safety: if someone still walks into it, it stands)
+        free_m = speed * first_s * p.rollout_step_s
         need_m = speed * view.period_s + speed**2 / (2.0 * p.accel_mps2)
-        ok = (good == k_n) | (free_m >= need_m - 1e-9)
+        ok = ((first_s == k_n) | (free_m >= need_m - 1e-9)) & passive_ok
         if not ok.any():
             # nothing admissible: brake as hard as the window allows (the first candidate)
             v = vel[0]
             return (float(v[0]), float(v[1]))
+        good = np.minimum(first_s, first_d)  # rollout points before the first bad one
         # progress: the drop of the goal's distance to the last good point of the rollout,
         # or to its nearest point to the goal for a rollout that reaches the goal (one that
         # passes the goal is not worse than one that stops on it); the rest of the score
         # reads the rollout up to that point only
-        f = self._field_at(field.values, pts)
-        f = np.where(np.arange(k_n)[None, :] < good[:, None], f, np.inf)
-        rows = np.arange(len(vel))
-        k_min = f.argmin(axis=1)
-        reaches = f[rows, k_min] <= p.goal_tolerance_m
-        kb = np.where(reaches, k_min, np.maximum(good - 1, 0))
-        f_best = np.where(good > 0, f[rows, kb], f0)
-        upto = (np.arange(k_n)[None, :] <= kb[:, None]) & (good > 0)[:, None]  # (S, K)
-        p_end = np.where((good > 0)[:, None], pts[np.arange(len(vel)), kb], x0)
+        ks = np.arange(k_n)[None, :]
+        rows = np.arange(n_s)
+        last = np.maximum(good - 1, 0)
+        some = good > 0
+        if f0 - vmax * p.horizon_s > p.goal_tolerance_m + 0.1:
+            # no rollout can reach the goal: only the last good points' field is read
+            kb = last
+            f_best = np.where(some, self._field_at(values, pts[rows, kb]), f0)
+        else:
+            f = np.where(ks < good[:, None], self._field_at(values, pts), np.inf)
+            k_min = f.argmin(axis=1)
+            reaches = f[rows, k_min] <= p.goal_tolerance_m
+            kb = np.where(reaches, k_min, last)
+            f_best = np.where(some, f[rows, kb], f0)
+        upto = (ks <= kb[:, None]) & some[:, None]  # (S, K)
+        p_end = np.where(some[:, None], pts[rows, kb], x0)
         scale = max(vmax * p.horizon_s, 1e-9)
         if math.isfinite(f0):
             progress = (f0 - f_best) / scale
@@ -177,136 +278,239 @@ class DWANavigator:
         cost -= p.weight_speed * np.where(progress > 0, speed, 0.0) / max(vmax, 1e-9)
         cost += p.weight_path * self._off_path(p_end, view.path)
         if len(obs):
-            ramp = np.clip(1.0 - (d - clear) / p.obstacle_ramp_m, 0.0, 1.0)  # (S, K, M)
+            ramp = np.minimum(np.maximum(1.0 - (d - clear) / p.obstacle_ramp_m, 0.0), 1.0)
             near = np.where(upto[..., None], ramp, 0.0).max(axis=(1, 2))
             cost += p.weight_obstacle * near
-        if p.weight_social > 0 and len(view.tracker):
-            cost += p.weight_social * self._social(view, pts, upto)
+        if p.weight_social > 0 and tracks is not None:
+            cost += p.weight_social * self._social(tracks, pts, upto)
         cost = np.where(ok, cost, np.inf)
         best = int(np.argmin(cost))
         v = vel[best]
         if speed[best] < 1e-3:
             return (0.0, 0.0)  # standing: the kernel reports the robot halted
         standing = abs(view.velocity[0]) + abs(view.velocity[1]) < 1e-9
-        if standing and progress[best] * scale < p.resume_progress_m:
+        if standing and ok[0] and progress[best] * scale < p.resume_progress_m:
             # hysteresis: a waiting robot sets off again only for real progress, not to
             # shuffle millimetres between two equally bad spots (a livelock the deadlock
-            # guard could not tell from driving)
+            # guard could not tell from driving); standing must be safe (candidate 0 of a
+            # standing robot is standing still)
             return (0.0, 0.0)
         return (float(v[0]), float(v[1]))
+
+    def _passive(
+        self,
+        vel: FloatArray,
+        speed: FloatArray,
+        walkers: FloatArray,
+        need: FloatArray,
+        view: LocalView,
+    ) -> np.ndarray:
+        """Which candidates (S,) are passively safe against the walking people: holding the
+        velocity one period, then braking at ``accel_mps2`` along it, the robot comes no
+        closer than ``need`` (M,) to anyone's predicted position ``walkers`` (K, M, 2)
+        before it is at rest."""
+        a = self.params.accel_mps2
+        period = view.period_s
+        s = np.maximum(speed, 1e-9)[:, None]
+        tau = np.minimum(np.maximum(self._tk - period, 0.0), s / a)  # braking time (S, K)
+        g = np.minimum(self._tk, period) + tau - 0.5 * a * tau * tau / s  # distance / speed
+        b = view.xy + vel[:, None, :] * g[..., None]  # (S, K, 2)
+        rel = b[:, :, None, :] - walkers
+        close = (np.einsum("skmi,skmi->skm", rel, rel) < need * need).any(axis=-1)
+        # (S, K): before it is at rest (a candidate that stands is at rest from the start)
+        moving = (self._tk <= period + s / a + 1e-9) & (s > 1e-6)
+        ok: np.ndarray = ~(close & moving).any(axis=1)
+        return ok
 
     def _candidates(self, view: LocalView, vcap: float) -> FloatArray:
         """Velocities (S, 2) reachable within one period: the window's grid, the hardest
         braking (first), and the pure pursuit of the global path (near and far carrots)."""
         p = self.params
         dv = p.accel_mps2 * view.period_s
-        v0 = view.velocity
-        brake = v0 - np.clip(v0, -dv, dv)
-        window = v0 + dv * self._unit
-        path = view.path
-        seg = np.hypot(*np.diff(path[:64], axis=0).T) if len(path) > 1 else np.zeros(0)
-        cum = np.concatenate(([0.0], np.cumsum(seg)))
-        x0 = view.xy
-        carrots = []
-        for reach in (vcap * view.period_s, vcap * p.horizon_s):
-            j = min(int(np.searchsorted(cum, reach)), len(cum) - 1)
-            u = path[j] - x0
-            n = math.hypot(u[0], u[1])
-            if n > 1e-9:
-                carrots.append(v0 + np.clip(u / n * vcap - v0, -dv, dv))
-        vel = np.vstack([brake[None], window, *(c[None] for c in carrots)])
-        sp = np.hypot(vel[:, 0], vel[:, 1])
-        over = sp > vcap
-        vel[over] *= (vcap / sp[over])[:, None]
+        v0x, v0y = float(view.velocity[0]), float(view.velocity[1])
+        x0x, x0y = float(view.xy[0]), float(view.xy[1])
+        rows = [(v0x - min(max(v0x, -dv), dv), v0y - min(max(v0y, -dv), dv))]
+        # the far carrot is at most vcap·horizon along the path: only that much is read
+        path = view.path[: int(vcap * p.horizon_s / self._spacing) + 3]
+        if len(path) > 1:
+            seg = path[1:] - path[:-1]
+            cum = np.sqrt(np.einsum("ij,ij->i", seg, seg)).cumsum()
+            reach = (vcap * view.period_s, vcap * p.horizon_s)
+            last = len(path) - 1
+            for j in np.searchsorted(cum, reach).tolist():
+                ux, uy = path[min(j + 1, last)].tolist()
+                ux, uy = ux - x0x, uy - x0y
+                norm = math.hypot(ux, uy)
+                if norm > 1e-9:
+                    wx = min(max(ux / norm * vcap - v0x, -dv), dv)
+                    wy = min(max(uy / norm * vcap - v0y, -dv), dv)
+                    rows.append((v0x + wx, v0y + wy))
+        vel = np.concatenate((np.array(rows[:1]), (v0x, v0y) + dv * self._unit, rows[1:]))
+        sp = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
+        vel *= (vcap / np.maximum(sp, vcap))[:, None]
         return vel
 
-    def _cells(self, pts: FloatArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _cell(self, x: float, y: float) -> tuple[int, int, bool]:
+        """The grid cell (row, col) of one point, and whether it is on the grid."""
         res = self.grid.resolution_m
-        col = np.floor((pts[..., 0] - self._origin[0]) / res).astype(np.intp)
-        row = np.floor((pts[..., 1] - self._origin[1]) / res).astype(np.intp)
-        inside = (row >= 0) & (row < self._shape[0]) & (col >= 0) & (col < self._shape[1])
-        return np.clip(row, 0, self._shape[0] - 1), np.clip(col, 0, self._shape[1] - 1), inside
+        col = math.floor((x - self._ox) / res)
+        row = math.floor((y - self._oy) / res)
+        return row, col, 0 <= row < self._nr and 0 <= col < self._nc
+
+    def _field_point(self, values: FloatArray, x: float, y: float) -> float:
+        """:meth:`_field_at` at one point at one point, in plain floats (one a tick)."""
+        res = self.grid.resolution_m
+        u = (x - self._ox) / res - 0.5
+        w = (y - self._oy) / res - 0.5
+        c0 = min(max(math.floor(u), 0), self._nc - 2)
+        r0 = min(max(math.floor(w), 0), self._nr - 2)
+        fu = min(max(u - c0, 0.0), 1.0)
+        fw = min(max(w - r0, 0.0), 1.0)
+        v00, v01 = float(values[r0, c0]), float(values[r0, c0 + 1])
+        v10, v11 = float(values[r0 + 1, c0]), float(values[r0 + 1, c0 + 1])
+        bi = (v00 * (1 - fu) + v01 * fu) * (1 - fw) + (v10 * (1 - fu) + v11 * fu) * fw
+        if math.isfinite(bi):
+            return bi
+        row, col, inside = self._cell(x, y)
+        return float(values[row, col]) if inside else math.inf
+
+    def _off_grid(self, pts: FloatArray, x0x: float, x0y: float) -> np.ndarray:
+        """Which rollout points ``pts`` (S, K, 2) are off the inflated grid; from a cell
+        already off it (a robot pushed there), only points at least as clear as where it
+        is are fine."""
+        cell = ((pts - self._pad_origin) * self._inv_res).astype(np.intp)  # > 0: floor
+        flat = cell[..., 1] * self._ncp + cell[..., 0]
+        r0, c0, in0 = self._cell(x0x, x0y)
+        if in0 and self.grid.navigable[r0, c0]:
+            off: np.ndarray = ~self._nav_pad.take(flat, mode="clip")
+            return off
+        clear0 = self.grid.clearance_m[r0, c0] if in0 else -math.inf
+        nav = self._nav_pad.take(flat, mode="clip")
+        off = ~nav & ~(self._clear_pad.take(flat, mode="clip") >= clear0)
+        return off
 
     def _field_at(self, values: FloatArray, pts: FloatArray) -> FloatArray:
-        """The distance field at ``pts`` (..., 2), bilinear between cell centres (the cell's
-        own value next to non-navigable cells): progress must not come in 5 cm steps."""
+        """The goal's distance field at ``pts`` (..., 2), bilinear between cell centres
+        (the cell's own value next to non-navigable cells): progress must not come in
+        5 cm steps."""
         res = self.grid.resolution_m
-        u = (pts[..., 0] - self._origin[0]) / res - 0.5
-        w = (pts[..., 1] - self._origin[1]) / res - 0.5
-        c0 = np.clip(np.floor(u).astype(np.intp), 0, self._shape[1] - 2)
-        r0 = np.clip(np.floor(w).astype(np.intp), 0, self._shape[0] - 2)
-        fu = np.clip(u - c0, 0.0, 1.0)
-        fw = np.clip(w - r0, 0.0, 1.0)
-        v00 = values[r0, c0]
-        v01 = values[r0, c0 + 1]
-        v10 = values[r0 + 1, c0]
-        v11 = values[r0 + 1, c0 + 1]
-        with np.errstate(invalid="ignore"):
-            bi = (v00 * (1 - fu) + v01 * fu) * (1 - fw) + (v10 * (1 - fu) + v11 * fu) * fw
-        row, col, inside = self._cells(pts)
+        gx = (pts[..., 0] - self._ox) / res
+        gy = (pts[..., 1] - self._oy) / res
+        u = gx - 0.5
+        w = gy - 0.5
+        cb = np.minimum(np.maximum(np.floor(u).astype(np.intp), 0), self._nc - 2)
+        rb = np.minimum(np.maximum(np.floor(w).astype(np.intp), 0), self._nr - 2)
+        fu = np.minimum(np.maximum(u - cb, 0.0), 1.0)
+        fw = np.minimum(np.maximum(w - rb, 0.0), 1.0)
+        flat = rb * self._nc + cb
+        flat_values = values.ravel()
+        v00 = flat_values.take(flat)
+        v01 = flat_values.take(flat + 1)
+        v10 = flat_values.take(flat + self._nc)
+        v11 = flat_values.take(flat + (self._nc + 1))
+        # inf next to non-navigable cells makes NaN here (the caller ignores the warning)
+        bi = (v00 * (1 - fu) + v01 * fu) * (1 - fw) + (v10 * (1 - fu) + v11 * fu) * fw
+        fine = np.isfinite(bi)
+        if fine.all():
+            return bi
+        col = np.floor(gx).astype(np.intp)
+        row = np.floor(gy).astype(np.intp)
+        inside = (row >= 0) & (row < self._nr) & (col >= 0) & (col < self._nc)
+        row = np.minimum(np.maximum(row, 0), self._nr - 1)
+        col = np.minimum(np.maximum(col, 0), self._nc - 1)
         own = np.where(inside, values[row, col], np.inf)
-        out: FloatArray = np.where(np.isfinite(bi), bi, own)
+        out: FloatArray = np.where(fine, bi, own)
         return out
 
-    def _wall_bad(self, pts: FloatArray, x0: FloatArray) -> np.ndarray:
-        """(S, K) rollout points off the inflated grid; from a cell already off it (a robot
-        pushed there), only points at least as clear as where it is are fine."""
-        row, col, inside = self._cells(pts)
-        nav = self.grid.navigable[row, col] & inside
-        r0, c0, in0 = self._cells(x0[None])
-        if in0[0] and self.grid.navigable[r0[0], c0[0]]:
-            return ~nav
-        clear0 = self.grid.clearance_m[r0[0], c0[0]]
-        return ~nav & ~(inside & (self.grid.clearance_m[row, col] >= clear0))
-
-    def _laser(self, view: LocalView) -> tuple[FloatArray, FloatArray]:
-        """Laser returns: people and other robots within range and in line of sight, and
-        the clearance each needs."""
-        p = self.params
-        r = self.nav.robot_radius_m
-        objs = [view.humans_xy, view.robots_xy]
-        need = [
-            np.full(len(view.humans_xy), r + p.person_radius_m + p.person_margin_m),
-            np.full(len(view.robots_xy), 2 * r + p.robot_margin_m),
-        ]
-        xy = np.vstack(objs)
-        clear = np.concatenate(need)
-        if not len(xy):
-            return xy, clear
-        d = xy - view.xy
-        with np.errstate(invalid="ignore"):
-            keep = np.hypot(d[:, 0], d[:, 1]) <= p.laser_range_m  # NaN (absent): False
+    def _tracks(self, view: LocalView) -> _Tracks | None:
+        """The robot's own tracks within ``social_range_m``, predicted now and at every
+        rollout time, with the velocity each is predicted to keep (zero for one the
+        tracker's own test finds standing: its estimated velocity is noise)."""
+        tracker = view.tracker
+        if not len(tracker):
+            return None
+        mean, (xx, xy, yy) = tracker.predict_blocks(view.now + self._t0k)
+        near = np.hypot(mean[:, 0, 0] - view.xy[0], mean[:, 0, 1] - view.xy[1])
+        keep = near <= self.params.social_range_m
         if not keep.any():
-            return xy[:0], clear[:0]
-        xy, clear, d = xy[keep], clear[keep], d[keep]
+            return None
+        vel = np.where(tracker.moving()[:, None], tracker.velocities(), 0.0)
+        if keep.all():
+            return _Tracks(mean, xx, xy, yy, vel)
+        return _Tracks(mean[keep], xx[keep], xy[keep], yy[keep], vel[keep])
+
+    def _laser(
+        self, view: LocalView, tracks: _Tracks | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Laser returns: people and other robots within range and in line of sight, the
+        clearance each needs, and the velocity (M, 2) each is predicted to keep: a
+        person's return takes the velocity of the track it matches (the nearest track
+        now, within ``track_gate_m``, one return per track), anything else stands."""
+        p = self.params
+        xy = view.humans_xy
+        n_h = len(xy)
+        if len(view.robots_xy):
+            xy = np.concatenate((xy, view.robots_xy))
+        d = xy - view.xy
+        keep = np.einsum("ij,ij->i", d, d) <= p.laser_range_m**2  # NaN (absent): False
+        idx = np.flatnonzero(keep)
+        if not len(idx):
+            return xy[:0], np.zeros(0), np.zeros((0, 2))
         # line of sight on the grid's free cells: the lasers do not see through walls
-        ray = view.xy + self._los_w[None, :, None] * d[:, None, :]
-        row, col, inside = self._cells(ray)
-        seen = (self.grid.free[row, col] | ~inside).all(axis=1)
-        return xy[seen], clear[seen]
+        ray = (view.xy - self._pad_origin) + self._los_w[None, :, None] * d[idx, None, :]
+        cell = (ray * self._inv_res).astype(np.intp)  # (M, L, 2): col, row; > 0: floor
+        seen = self._free_pad.take(cell[..., 1] * self._ncp + cell[..., 0], mode="clip")
+        idx = idx[seen.all(axis=1)]
+        person = idx < n_h
+        r = self.nav.robot_radius_m
+        clear = np.where(
+            person, r + p.person_radius_m + p.person_margin_m, 2 * r + p.robot_margin_m
+        )
+        obs = xy[idx]
+        drift = np.zeros((len(idx), 2))
+        if tracks is not None and person.any():
+            drift[person] = self._match(obs[person], tracks)
+        return obs, clear, drift
+
+    def _match(self, returns: FloatArray, tracks: _Tracks) -> FloatArray:
+        """The velocity (M, 2) of the track each return matches: its nearest track now,
+        within the gate; of two returns nearest to one track, the nearer takes it; zero
+        for no match."""
+        now = tracks.mean[:, 0]
+        dx = returns[:, None, 0] - now[None, :, 0]
+        dy = returns[:, None, 1] - now[None, :, 1]
+        dist = dx * dx + dy * dy  # (M, N)
+        j = dist.argmin(axis=1)
+        dj = dist[np.arange(len(returns)), j]
+        hit = dj <= self.params.track_gate_m**2
+        out = np.zeros((len(returns), 2))
+        if not hit.any():
+            return out
+        i = np.flatnonzero(hit)
+        if np.bincount(j[i]).max() > 1:
+            i = i[np.argsort(dj[i], kind="stable")]
+            i = i[np.unique(j[i], return_index=True)[1]]
+        out[i] = tracks.vel[j[i]]
+        return out
 
     def _off_path(self, p_end: FloatArray, path: FloatArray) -> FloatArray:
         """Distance (S,) from each rollout's end to the nearest of the path's next points."""
-        reach = path[: max(2, int(3.0 / max(self.nav.spacing_m, 1e-3)))]
-        d = p_end[:, None, :] - reach[None]
-        return np.sqrt(np.einsum("spk,spk->sp", d, d).min(axis=1))
+        reach = path[: self._reach]
+        dx = p_end[:, None, 0] - reach[None, :, 0]
+        dy = p_end[:, None, 1] - reach[None, :, 1]
+        return np.sqrt((dx * dx + dy * dy).min(axis=1))
 
-    def _social(self, view: LocalView, pts: FloatArray, upto: np.ndarray) -> FloatArray:
+    def _social(self, tracks: _Tracks, pts: FloatArray, upto: np.ndarray) -> FloatArray:
         """Mean over the rollout's points ``upto`` (S,) of the expected social cost of the
         tracked people: the social Gaussian (peak 1, σ_s) convolved with each track's
         position density (a standing robot: its own position's)."""
-        p = self.params
-        mean, (xx, xy, yy) = view.tracker.predict_blocks(view.now + self._tk)
-        near = np.hypot(*(mean[:, 0] - view.xy).T) <= p.social_range_m
-        if not near.any():
-            return np.zeros(len(pts))
-        mean, xx, xy, yy = mean[near], xx[near], xy[near], yy[near]
-        s2 = p.social_sigma_m**2
-        a, b, c = xx + s2, xy, yy + s2  # S + Σ, (H, K)
+        s2 = self.params.social_sigma_m**2
+        mean = tracks.mean[:, 1:]
+        a, b, c = tracks.xx[:, 1:] + s2, tracks.xy[:, 1:], tracks.yy[:, 1:] + s2  # S + Σ
         det = a * c - b * b
         gain = s2 / np.sqrt(det)  # sqrt(det S / det(S + Σ))
-        d = pts[:, None] - mean[None]  # (S, H, K, 2)
-        dx, dy = d[..., 0], d[..., 1]
+        dx = pts[:, None, :, 0] - mean[None, :, :, 0]  # (S, H, K)
+        dy = pts[:, None, :, 1] - mean[None, :, :, 1]
         q = (c * dx * dx - 2 * b * dx * dy + a * dy * dy) / det
         per_k = (gain * np.exp(-0.5 * q)).sum(axis=1)  # (S, K)
         n = upto.sum(axis=1)
@@ -322,12 +526,20 @@ class DWANavigation:
 
     def __init__(self) -> None:
         self._fmm = FMMNavigation()
+        # keyed by the grid object (fmm keeps one per world for the process) and the reach
+        self._padded: dict[tuple[int, float, float], tuple[OccupancyGrid, PaddedGrid]] = {}
 
     def build(
         self, params: Any, world: World, goals: Mapping[str, XY], nav: NavigationSpec
     ) -> DWANavigator:
         p = params or DWAParams()
-        return DWANavigator(self._fmm.build(p, world, goals, nav), nav, p)
+        fmm = self._fmm.build(p, world, goals, nav)
+        key = (id(fmm.grid), p.horizon_s, p.laser_range_m)
+        hit = self._padded.get(key)
+        if hit is None or hit[0] is not fmm.grid:
+            hit = (fmm.grid, PaddedGrid.of(fmm.grid, p))
+            self._padded[key] = hit
+        return DWANavigator(fmm, nav, p, hit[1])
 
 
 @hookimpl
