@@ -145,6 +145,13 @@ CASES = [
         "found [0.1, 0.8]",
     ),
     bad(
+        "robot-inside-person",
+        "robots[1].start",
+        "expected a start at least 0.575 m from every person's start",
+        "found [3.3, 3.2]",
+        "humans[0] ('human1') starts 0.300 m from it",
+    ),
+    bad(
         "task-in-obstacle",
         "tasks[1].location",
         "expected a point in the map's free space, found [2.2, 1.8]",

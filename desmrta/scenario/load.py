@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -16,7 +17,13 @@ from desmrta.interfaces import ResolvedHuman
 from desmrta.maps import navgraph
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
-from desmrta.spec.model import Distribution, HumanSpec, Location, ScenarioSpec
+from desmrta.spec.model import (
+    PERSON_RADIUS_M,
+    Distribution,
+    HumanSpec,
+    Location,
+    ScenarioSpec,
+)
 from desmrta.spec.overrides import apply_overrides, override_key
 from desmrta.spec.schema import parse
 from desmrta.spec.world import World
@@ -120,8 +127,31 @@ def _load(file: Path, raw: dict[str, Any], registries: Registries) -> Scenario:
     }
     graphs: dict[float, nx.Graph] = {}
     humans = tuple(_resolve_human(world, spec, i, file, graphs) for i in range(len(spec.humans)))
+    _check_starts_apart(spec, starts, humans, file)
     _check_faults(spec, file)
     return Scenario(spec, file, world, starts, tasks, humans, params)
+
+
+def _check_starts_apart(
+    spec: ScenarioSpec, starts: Sequence[XY], humans: Sequence[ResolvedHuman], file: Path
+) -> None:
+    """No robot starts inside a person: where a person stands at t = 0 (the first point of
+    their route) is at least a robot's and a person's radius from every robot's start."""
+    least = spec.navigation.robot_radius_m + PERSON_RADIUS_M
+    for i, xy in enumerate(starts):
+        for j, h in enumerate(humans):
+            if not h.route_xy:
+                continue  # a recording: its people enter when the data says
+            d = math.dist(xy, h.route_xy[0])
+            if d < least:
+                raise SpecError(
+                    file=file,
+                    field=f"robots[{i}].start",
+                    expected=f"a start at least {least:g} m from every person's start "
+                    f"(robot radius + a person's {PERSON_RADIUS_M:g} m)",
+                    found=list(xy),
+                    hint=f"humans[{j}] ({h.spec.id!r}) starts {d:.3f} m from it",
+                )
 
 
 def _blame_option(exc: UserError, file: Path, sources: Mapping[str, str]) -> None:

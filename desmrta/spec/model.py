@@ -30,6 +30,9 @@ MIN_STEP_S = 0.001
 MAX_ROBOT_RADIUS_M = 2.0
 #: the clearances and keep-out distances around robots and people
 MAX_CLEARANCE_M = 5.0
+#: a person's body radius (shoulder half-width): with the MBot's 0.325 m, the 0.575 m
+#: between centres at which a robot and a person touch
+PERSON_RADIUS_M = 0.25
 RATES = "sensors and planners of mobile robots run at 1–60 Hz"
 STEPS = "a finer step only costs memory"
 WALKING = f"people walk at 0.5–2 m/s and run from about {MAX_WALKING_SPEED_MPS:g}"
