@@ -63,10 +63,10 @@ def _drive(nav: Any, goal: str, start: tuple[float, float], limit_s: float) -> n
     raise AssertionError(f"no arrival at {goal} from {start} within {limit_s} s")
 
 
-@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
-def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -> None:
-    """Random starts and goals on the shipped maps: every goal the empty-map FMM reaches,
-    the DWA reaches too, and its centre never comes closer to a wall than its radius."""
+def _sweep(world_dir: Path, n_pairs: int, seed: int) -> int:
+    """Drive ``n_pairs`` random start/goal pairs of navigable cells of a shipped map: every
+    goal the empty-map FMM reaches, the DWA reaches too, and its centre never comes closer
+    to a wall than its radius. Returns how many pairs were driven."""
     regs = default_registries()
     scenario_file = next(iter(sorted(world_dir.glob("*.toml"))))
     if world_dir == HOSPITAL:
@@ -74,11 +74,11 @@ def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -
     scenario, _ = prepare(scenario_file)
     world = scenario.world
     spec = NavigationSpec()
-    rng = np.random.default_rng(13)
+    rng = np.random.default_rng(seed)
     fmm = regs.navigation.get("fmm").build(None, world, {}, spec)
     grid = fmm.grid
     rows, cols = np.nonzero(grid.navigable)
-    cells = rng.choice(len(rows), size=12, replace=False)
+    cells = rng.choice(len(rows), size=2 * n_pairs, replace=False)
     pts = [
         (
             grid.origin[0] + (cols[k] + 0.5) * grid.resolution_m,
@@ -101,7 +101,19 @@ def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -
         assert shapely.contains_xy(world.free, track[:, 0], track[:, 1]).all()
         assert math.dist(track[-1], goals[goal]) <= 0.4
         reached += 1
-    assert reached >= 3  # the sweep must test something
+    return reached
+
+
+@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
+def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -> None:
+    """A small sweep (6 pairs per map) for the default suite; 30 in the slow one."""
+    assert _sweep(world_dir, n_pairs=6, seed=13) >= 3  # the sweep must test something
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
+def test_dwa_free_space_sweep_thirty_pairs(world_dir: Path) -> None:
+    assert _sweep(world_dir, n_pairs=30, seed=2019) >= 20
 
 
 def test_person_standing_mid_corridor_is_passed() -> None:
