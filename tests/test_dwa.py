@@ -208,3 +208,52 @@ def test_too_narrow_to_pass_the_robot_waits_and_the_run_says_so(tmp_path: Path) 
     end = out.trace[-1]["t"]
     last = np.array([e["robots"]["robot1"] for e in _poses(out.trace) if e["t"] > end - 10.0])
     assert np.ptp(last, axis=0).max() < 0.01
+
+
+def _corridor_view(person_vx: float, gap_m: float) -> tuple[Any, LocalView]:
+    """A robot driving east at 0.5 m/s along the IPOL main corridor (y = 7.5) towards
+    (37, 7.5), and a person ``gap_m`` ahead on its line whose track (seen for 1 s, 10 Hz,
+    noise-free) walks at ``person_vx`` [m/s]."""
+    scenario, _ = prepare(IPOL / "s-blocked.toml")
+    spec = NavigationSpec()
+    dwa = (
+        default_registries()
+        .navigation.get("fmm-dwa")
+        .build(None, scenario.world, {"end": (37.0, 7.5)}, spec)
+    )
+    xy = np.array([20.0, 7.5])
+    now = 1.0
+    tracker = make_tracker(TrackingSpec())
+    for k in range(11):
+        t = now - 1.0 + 0.1 * k
+        tracker.update(t, ["p"], np.array([[xy[0] + gap_m + person_vx * (t - now), 7.5]]))
+    person = np.array([[xy[0] + gap_m, 7.5]])
+    path = dwa.path("end", (float(xy[0]), float(xy[1])))
+    view = LocalView(
+        now,
+        "r",
+        xy,
+        np.array([0.5, 0.0]),
+        0.5,
+        "end",
+        path,
+        person,
+        np.zeros((0, 2)),
+        tracker,
+        0.1,
+    )
+    return dwa, view
+
+
+def test_dwa_brakes_for_a_person_walking_at_it_but_not_for_one_walking_ahead() -> None:
+    """1.4 m ahead, a person standing or walking away leaves room to drive on; one walking
+    at the robot at 1 m/s would be within the clearance before a robot still driving could
+    stop (0.6 s: 0.175 m for the robot, 0.6 m for her), so it brakes (a DWA that held
+    laser returns still drove on at full speed)."""
+    for vx in (0.0, 0.5):
+        dwa, view = _corridor_view(vx, 1.4)
+        vx_cmd, _ = dwa.command(view)
+        assert vx_cmd >= 0.45, (vx, vx_cmd)
+    dwa, view = _corridor_view(-1.0, 1.4)
+    vx_cmd, vy_cmd = dwa.command(view)
+    assert math.hypot(vx_cmd, vy_cmd) < 0.45
