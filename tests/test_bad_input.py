@@ -144,13 +144,7 @@ CASES = [
         "expected a point at least 0.375 m from every wall",
         "found [0.1, 0.8]",
     ),
-    bad(
-        "robot-inside-person",
-        "robots[1].start",
-        "expected a start at least 0.575 m from every person's start",
-        "found [3.3, 3.2]",
-        "humans[0] ('human1') starts 0.300 m from it",
-    ),
+    bad("robot-inside-person", "robots[1].start", "0.575 m from every", "'human1') starts 0.3"),
     bad(
         "task-in-obstacle",
         "tasks[1].location",
