@@ -345,7 +345,8 @@ class DWANavigator:
                     wx = min(max(ux / norm * vcap - v0x, -dv), dv)
                     wy = min(max(uy / norm * vcap - v0y, -dv), dv)
                     rows.append((v0x + wx, v0y + wy))
-        vel = np.concatenate((np.array(rows[:1]), (v0x, v0y) + dv * self._unit, rows[1:]))
+        carrots = np.array(rows[1:]).reshape(-1, 2)  # none when the path ends here
+        vel = np.concatenate((np.array(rows[:1]), (v0x, v0y) + dv * self._unit, carrots))
         sp = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         vel *= (vcap / np.maximum(sp, vcap))[:, None]
         return vel
