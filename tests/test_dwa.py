@@ -63,10 +63,10 @@ def _drive(nav: Any, goal: str, start: tuple[float, float], limit_s: float) -> n
     raise AssertionError(f"no arrival at {goal} from {start} within {limit_s} s")
 
 
-@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
-def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -> None:
-    """Random starts and goals on the shipped maps: every goal the empty-map FMM reaches,
-    the DWA reaches too, and its centre never comes closer to a wall than its radius."""
+def _sweep(world_dir: Path, n_pairs: int, seed: int) -> int:
+    """Drive ``n_pairs`` random start/goal pairs of navigable cells of a shipped map: every
+    goal the empty-map FMM reaches, the DWA reaches too, and its centre never comes closer
+    to a wall than its radius. Returns how many pairs were driven."""
     regs = default_registries()
     scenario_file = next(iter(sorted(world_dir.glob("*.toml"))))
     if world_dir == HOSPITAL:
@@ -74,11 +74,11 @@ def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -
     scenario, _ = prepare(scenario_file)
     world = scenario.world
     spec = NavigationSpec()
-    rng = np.random.default_rng(13)
+    rng = np.random.default_rng(seed)
     fmm = regs.navigation.get("fmm").build(None, world, {}, spec)
     grid = fmm.grid
     rows, cols = np.nonzero(grid.navigable)
-    cells = rng.choice(len(rows), size=12, replace=False)
+    cells = rng.choice(len(rows), size=2 * n_pairs, replace=False)
     pts = [
         (
             grid.origin[0] + (cols[k] + 0.5) * grid.resolution_m,
@@ -101,7 +101,19 @@ def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -
         assert shapely.contains_xy(world.free, track[:, 0], track[:, 1]).all()
         assert math.dist(track[-1], goals[goal]) <= 0.4
         reached += 1
-    assert reached >= 3  # the sweep must test something
+    return reached
+
+
+@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
+def test_dwa_stays_in_free_space_and_reaches_what_fmm_reaches(world_dir: Path) -> None:
+    """A small sweep (6 pairs per map) for the default suite; 30 in the slow one."""
+    assert _sweep(world_dir, n_pairs=6, seed=13) >= 3  # the sweep must test something
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world_dir", [IPOL, HOSPITAL], ids=["ipol", "hospital"])
+def test_dwa_free_space_sweep_thirty_pairs(world_dir: Path) -> None:
+    assert _sweep(world_dir, n_pairs=30, seed=2019) >= 20
 
 
 def test_person_standing_mid_corridor_is_passed() -> None:
@@ -196,3 +208,52 @@ def test_too_narrow_to_pass_the_robot_waits_and_the_run_says_so(tmp_path: Path) 
     end = out.trace[-1]["t"]
     last = np.array([e["robots"]["robot1"] for e in _poses(out.trace) if e["t"] > end - 10.0])
     assert np.ptp(last, axis=0).max() < 0.01
+
+
+def _corridor_view(person_vx: float, gap_m: float) -> tuple[Any, LocalView]:
+    """A robot driving east at 0.5 m/s along the IPOL main corridor (y = 7.5) towards
+    (37, 7.5), and a person ``gap_m`` ahead on its line whose track (seen for 1 s, 10 Hz,
+    noise-free) walks at ``person_vx`` [m/s]."""
+    scenario, _ = prepare(IPOL / "s-blocked.toml")
+    spec = NavigationSpec()
+    dwa = (
+        default_registries()
+        .navigation.get("fmm-dwa")
+        .build(None, scenario.world, {"end": (37.0, 7.5)}, spec)
+    )
+    xy = np.array([20.0, 7.5])
+    now = 1.0
+    tracker = make_tracker(TrackingSpec())
+    for k in range(11):
+        t = now - 1.0 + 0.1 * k
+        tracker.update(t, ["p"], np.array([[xy[0] + gap_m + person_vx * (t - now), 7.5]]))
+    person = np.array([[xy[0] + gap_m, 7.5]])
+    path = dwa.path("end", (float(xy[0]), float(xy[1])))
+    view = LocalView(
+        now,
+        "r",
+        xy,
+        np.array([0.5, 0.0]),
+        0.5,
+        "end",
+        path,
+        person,
+        np.zeros((0, 2)),
+        tracker,
+        0.1,
+    )
+    return dwa, view
+
+
+def test_dwa_brakes_for_a_person_walking_at_it_but_not_for_one_walking_ahead() -> None:
+    """1.4 m ahead, a person standing or walking away leaves room to drive on; one walking
+    at the robot at 1 m/s would be within the clearance before a robot still driving could
+    stop (0.6 s: 0.175 m for the robot, 0.6 m for her), so it brakes (a DWA that held
+    laser returns still drove on at full speed)."""
+    for vx in (0.0, 0.5):
+        dwa, view = _corridor_view(vx, 1.4)
+        vx_cmd, _ = dwa.command(view)
+        assert vx_cmd >= 0.45, (vx, vx_cmd)
+    dwa, view = _corridor_view(-1.0, 1.4)
+    vx_cmd, vy_cmd = dwa.command(view)
+    assert math.hypot(vx_cmd, vy_cmd) < 0.45
