@@ -103,6 +103,7 @@ def test_cli_on_the_real_excerpt() -> None:
         "process_noise": 0.1,
         "initial_speed_std_mps": 1.0,
         "motion_confidence": 0.99,
+        "fuse_shared": "on_arrival",
         "backend": "batched",
     }
     assert data["step_inferred"] is True and data["frame_step"] == 10 and data["fps"] == 25
