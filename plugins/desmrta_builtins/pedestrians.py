@@ -37,7 +37,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import jupedsim as jps
 import numpy as np
 import shapely
 
@@ -151,6 +150,10 @@ class JuPedSimCrowd:
         file: Any,
         seed: int,
     ):
+        # imported here, not with the plugin: every desmrta process loads the built-ins, and
+        # JuPedSim's C++ core takes a tenth of a second to load where nobody walks under it
+        import jupedsim as jps
+
         self.params = params
         self._dt = params.dt_s
         self.kind = params.model
@@ -202,6 +205,8 @@ class JuPedSimCrowd:
         return self._dt
 
     def _agent_parameters(self, xy: XY, radius: float, stand_in: bool) -> Any:
+        import jupedsim as jps
+
         common = {
             "position": xy,
             "radius": radius,
