@@ -131,7 +131,9 @@ def _takes(fn: Callable[..., Any], name: str) -> bool:
     return any(q.kind is q.VAR_KEYWORD for q in params.values())
 
 
-def _human_context(scenario: Scenario, streams: Streams, model_name: str) -> HumanContext:
+def human_context(scenario: Scenario, streams: Streams, model_name: str) -> HumanContext:
+    """What human motion model ``model_name`` gets for a run of ``scenario`` (also the
+    conformance checks', :mod:`desmrta.testing.humans`)."""
     return HumanContext(
         world=scenario.world,
         rng=streams.get(f"humans/{model_name}"),
@@ -196,7 +198,7 @@ def _crowd(
     ]
     model = regs.human_motion.get(name)
     assert isinstance(model, ReactiveHumanModel)
-    stepper = model.start(mine, _human_context(scenario, streams, name), imposed)
+    stepper = model.start(mine, human_context(scenario, streams, name), imposed)
     # scenario order: each entry's people where the entry is
     entries = set(index)
     order: dict[str, int] = {h.spec.id: index[h.spec.id] for h in mine}
@@ -237,7 +239,7 @@ def _trajectories(
     by_entry: dict[str, list[Trajectory]] = {h.id: [] for h in spec.humans}
     for model_name, humans in sorted(groups.items()):
         model = regs.human_motion.get(model_name)
-        ctx = _human_context(scenario, streams, model_name)
+        ctx = human_context(scenario, streams, model_name)
         mine = {h.spec.id for h in humans}
         for traj in model.trajectories(humans, ctx):
             entry = traj.id if traj.id in mine else _entry_of(traj.id, mine)

@@ -11,10 +11,11 @@ import numpy as np
 
 from desmrta.api import prepare
 from desmrta.errors import UserError
-from desmrta.interfaces import HumanContext, Trajectory
+from desmrta.interfaces import Trajectory
 from desmrta.plugins import Registries
 from desmrta.rng import Streams
 from desmrta.scenario.load import Scenario
+from desmrta.sim.context import human_context
 from desmrta.testing.base import Subject, check_params, check_runs, with_plugin
 from desmrta.testing.tiny import scenario_file
 
@@ -25,15 +26,7 @@ def _trajectories(s: Subject, model: Any, scenario: Scenario, name: str) -> list
     humans = [h for h in scenario.humans_for(streams) if h.spec.motion == name]
     if not humans:
         s.fail(f"{scenario.file.name} has no person with motion = {name!r} to check it on")
-    ctx = HumanContext(
-        world=scenario.world,
-        rng=streams.get(f"humans/{name}"),
-        time_limit_s=scenario.spec.time_limit_s,
-        scenario_dir=scenario.file.parent,
-        scenario_file=scenario.file,
-        streams=streams,
-        params=scenario.plugin_params.get(name),
-    )
+    ctx = human_context(scenario, streams, name)
     fn = s.method(model, "trajectories", "the model")
     out = s.call("trajectories(humans, ctx)", fn, humans, ctx)
     if not isinstance(out, list):
