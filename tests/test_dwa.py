@@ -210,10 +210,12 @@ def test_too_narrow_to_pass_the_robot_waits_and_the_run_says_so(tmp_path: Path) 
     assert np.ptp(last, axis=0).max() < 0.01
 
 
-def _corridor_view(person_vx: float, gap_m: float) -> tuple[Any, LocalView]:
-    """A robot driving east at 0.5 m/s along the IPOL main corridor (y = 7.5) towards
-    (37, 7.5), and a person ``gap_m`` ahead on its line whose track (seen for 1 s, 10 Hz,
-    noise-free) walks at ``person_vx`` [m/s]."""
+def _corridor_view(
+    person_vx: float, gap_m: float | None, robot_vx: float = 0.5
+) -> tuple[Any, LocalView]:
+    """A robot driving east at ``robot_vx`` [m/s] along the IPOL main corridor (y = 7.5)
+    towards (37, 7.5), and a person ``gap_m`` ahead on its line (behind if negative, nobody
+    if None) whose track (seen for 1 s, 10 Hz, noise-free) walks at ``person_vx`` [m/s]."""
     scenario, _ = prepare(IPOL / "s-blocked.toml")
     spec = NavigationSpec()
     dwa = (
@@ -224,16 +226,18 @@ def _corridor_view(person_vx: float, gap_m: float) -> tuple[Any, LocalView]:
     xy = np.array([20.0, 7.5])
     now = 1.0
     tracker = make_tracker(TrackingSpec())
-    for k in range(11):
-        t = now - 1.0 + 0.1 * k
-        tracker.update(t, ["p"], np.array([[xy[0] + gap_m + person_vx * (t - now), 7.5]]))
-    person = np.array([[xy[0] + gap_m, 7.5]])
+    person = np.zeros((0, 2))
+    if gap_m is not None:
+        for k in range(11):
+            t = now - 1.0 + 0.1 * k
+            tracker.update(t, ["p"], np.array([[xy[0] + gap_m + person_vx * (t - now), 7.5]]))
+        person = np.array([[xy[0] + gap_m, 7.5]])
     path = dwa.path("end", (float(xy[0]), float(xy[1])))
     view = LocalView(
         now,
         "r",
         xy,
-        np.array([0.5, 0.0]),
+        np.array([robot_vx, 0.0]),
         0.5,
         "end",
         path,
@@ -257,3 +261,69 @@ def test_dwa_brakes_for_a_person_walking_at_it_but_not_for_one_walking_ahead() -
     dwa, view = _corridor_view(-1.0, 1.4)
     vx_cmd, vy_cmd = dwa.command(view)
     assert math.hypot(vx_cmd, vy_cmd) < 0.45
+
+
+@pytest.mark.parametrize(
+    ("robot_vx", "gap_m", "person_vx", "sets_off"),
+    [
+        # a walking person predicted within the clearance of every rollout: stay at rest
+        # (passive safety alone let these set off: braking from 0.1 m/s takes 0.1 s)
+        (0.0, -2.0, 1.0, False),  # from behind, 0.5 m short of the robot in 1.5 s
+        (0.0, 2.0, -1.0, False),  # head-on
+        (0.05, -2.0, 1.0, False),  # creeping
+        (0.1, 2.0, -1.0, False),
+        # nobody, or nobody walking into any rollout: set off
+        (0.0, None, 0.0, True),
+        (0.0, 2.0, 0.0, True),  # standing 2 m ahead
+        (0.0, 1.2, 0.5, True),  # walking away ahead
+        (0.05, -3.0, -1.0, True),  # walking away behind
+    ],
+)
+def test_dwa_robot_at_rest_sets_off_only_clear_of_walking_people(
+    robot_vx: float, gap_m: float | None, person_vx: float, sets_off: bool
+) -> None:
+    """A robot at rest or creeping (≤ ``set_off_speed_mps``) moves only on a rollout that
+    keeps the clearance from every walking person's predicted positions over the horizon;
+    otherwise the command is zero, so a person who walks up meets a robot at rest."""
+    dwa, view = _corridor_view(person_vx, gap_m, robot_vx=robot_vx)
+    vx_cmd, vy_cmd = dwa.command(view)
+    if sets_off:
+        assert vx_cmd > 0.05, (vx_cmd, vy_cmd)
+    else:
+        assert (vx_cmd, vy_cmd) == (0.0, 0.0)
+
+
+def test_dwa_robot_stopped_off_the_inflated_grid_sets_off() -> None:
+    """A robot at rest in a cell just off the inflated grid (W-2-12-1, next to a doorway;
+    a study run stood there for 60 s with nobody within laser range) drives back onto it
+    towards its goal: progress is measured from the nearest navigable cell's distance."""
+    scenario, _ = prepare(IPOL / "w-2-12-1.toml")
+    spec = NavigationSpec()
+    dwa = (
+        default_registries()
+        .navigation.get("fmm-dwa")
+        .build(None, scenario.world, dict(scenario.task_xy), spec)
+    )
+    xy = np.array([20.905, 6.5482])
+    row, col, _ = dwa._cell(float(xy[0]), float(xy[1]))
+    assert not dwa.grid.navigable[row, col]
+    v = np.zeros(2)
+    d0 = dwa.distance("task1", (float(xy[0]), float(xy[1])))
+    for _ in range(20):
+        path = dwa.path("task1", (float(xy[0]), float(xy[1])))
+        view = LocalView(
+            60.0,
+            "r",
+            xy,
+            v,
+            0.5,
+            "task1",
+            path,
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            make_tracker(TrackingSpec()),
+            0.1,
+        )
+        v = np.array(dwa.command(view))
+        xy = xy + 0.1 * v
+    assert dwa.distance("task1", (float(xy[0]), float(xy[1]))) < d0 - 0.3

@@ -86,6 +86,12 @@ class DWAParams(FMMParams):
     resume_progress_m: float = spec_field(
         0.05, ge=0.0, doc="a waiting robot sets off when a rollout gains this much"
     )
+    set_off_speed_mps: float = spec_field(
+        0.1,
+        ge=0.0,
+        le=1.0,
+        doc="a robot this slow sets off only on a rollout clear of every walking person",
+    )
     track_gate_m: float = spec_field(
         0.5,
         gt=0.0,
@@ -197,6 +203,11 @@ class DWANavigator:
             return None
         values = self.fmm.field(view.goal).values
         f0 = self._field_point(values, x0x, x0y)
+        if not math.isfinite(f0):
+            # off the inflated grid (a robot that stopped in a cell next to it): measure
+            # progress from the nearest navigable cell's distance, or standing (progress 0)
+            # beats every rollout back onto the grid and the robot never leaves
+            f0 = self.fmm.distance(view.goal, (x0x, x0y))
         vmax = view.speed_mps
         # brake for the goal: never faster than stopping at the end allows
         to_go = max(d_end, f0 if math.isfinite(f0) else 0.0)
@@ -233,6 +244,14 @@ class DWANavigator:
             if walking.any():
                 dyn_bad = np.asarray(hit[..., walking].any(axis=-1))
                 passive_ok = self._passive(vel, speed, o[:, walking], clear[walking], view)
+                v0 = math.hypot(float(view.velocity[0]), float(view.velocity[1]))
+                if v0 <= p.set_off_speed_mps:
+                    # braking from a creep takes a few centimetres, so passive safety would
+                    # let a standing or creeping robot set off into a walking person's way;
+                    # it moves only on a rollout clear of every walking person's predicted
+                    # positions over the whole horizon, and otherwise stays at rest (whoever
+                    # then walks into it does so of their own accord)
+                    passive_ok = passive_ok & ((speed < 1e-3) | ~dyn_bad.any(axis=1))
         first_s = np.where(static_bad.any(axis=1), static_bad.argmax(axis=1), k_n)
         first_d = np.where(dyn_bad.any(axis=1), dyn_bad.argmax(axis=1), k_n)
         # a wall or a standing obstacle: fine if the robot can still brake before it (the
