@@ -118,7 +118,7 @@ def fleet_plot(
     rows: Sequence[Mapping[str, Any]],
     labels: Mapping[str, str],
     png: Path,
-    codes: Any,
+    codes: Codes,
 ) -> list[Path]:
     """The figure a hospital planner wants: per metric, its median (and interquartile
     range) against the number of robots, one line per crowd level (``people``) and code."""

@@ -213,13 +213,14 @@ def draw(rng: np.random.Generator, robots: int = 32) -> dict[str, list]:
     }
 
 
-def render(drawn: dict[str, list], name: str, robots: int, people: int) -> str:
-    """The scenario of the first ``robots`` robots and ``people`` people of ``drawn``."""
+def render(drawn: dict[str, list], name: str, robots: int, people: int, world: str) -> str:
+    """The scenario of the first ``robots`` robots and ``people`` people of ``drawn``, in
+    the world at ``world`` (relative to the file)."""
     out = [
         f"# Written by make_fleet.py (seed {SEED}): do not edit by hand; change the script",
         "# and run it again. What is drawn and why: the script's docstring.",
         f'name = "{name}"',
-        'world = "."' if name.startswith("aws-hospital fleet-") else 'world = ".."',
+        f'world = "{world}"',
         'strategy = "arbr"',
         'perception = "conic"',
         f"time_limit_s = {TIME_LIMIT_S}",
@@ -269,7 +270,9 @@ def main(argv: list[str]) -> int:
     for rel, (name, robots, people) in files().items():
         path = out / rel
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(render(drawn, name, robots, people), encoding="utf-8")
+        # the world is this folder, seen from where the file lives
+        world = Path(*[".."] * (len(Path(rel).parts) - 1)).as_posix()
+        path.write_text(render(drawn, name, robots, people, world), encoding="utf-8")
         if not check_files:
             continue
         # checked where it will live: its world is this folder
