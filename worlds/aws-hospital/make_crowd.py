@@ -37,6 +37,7 @@ from make_fleet import (  # noqa: E402
     _near,
     _spots,
     task_lines,
+    write_checked,
 )
 
 SEED = 1913
@@ -109,21 +110,12 @@ def scenario(rng: np.random.Generator, reactive: bool) -> str:
 
 
 def main() -> int:
-    from desmrta.api import prepare
-    from desmrta.errors import UserError
-
     failed = 0
     for reactive in (False, True):
         path = HERE / f"crowd-50{'-reactive' if reactive else ''}.toml"
         # one generator per file, from one seed: the twins draw the same people and tasks
-        path.write_text(scenario(np.random.default_rng(SEED), reactive), encoding="utf-8")
-        try:
-            prepare(path)
-        except UserError as exc:
-            print(f"{path.name}: {exc}", file=sys.stderr)
-            failed += 1
-        else:
-            print(f"wrote {path}")
+        text = scenario(np.random.default_rng(SEED), reactive)
+        failed += not write_checked(path, text, path.name)
     return 1 if failed else 0
 
 

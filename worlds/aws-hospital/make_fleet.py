@@ -258,10 +258,30 @@ def files() -> dict[str, tuple[str, int, int]]:
     return out
 
 
-def main(argv: list[str]) -> int:
+def write_checked(path: Path, text: str, label: str, check_in: Path | None = None) -> bool:
+    """Write ``text`` to ``path`` and load it with desmrta's own checks; print what was
+    written or, naming ``label``, what is wrong. A file written away from its world is
+    checked as a copy in ``check_in`` (where it will live), removed afterwards."""
     from desmrta.api import prepare
     from desmrta.errors import UserError
 
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    check = path if check_in is None else _beside(path, check_in)
+    try:
+        prepare(check)
+    except UserError as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        return False
+    else:
+        print(f"wrote {path}")
+        return True
+    finally:
+        if check != path:
+            check.unlink()
+
+
+def main(argv: list[str]) -> int:
     check_files = "--no-check" not in argv
     argv = [a for a in argv if a != "--no-check"]
     out = Path(argv[0]) if argv else HERE
@@ -269,24 +289,15 @@ def main(argv: list[str]) -> int:
     failed = 0
     for rel, (name, robots, people) in files().items():
         path = out / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
         # the world is this folder, seen from where the file lives
         world = Path(*[".."] * (len(Path(rel).parts) - 1)).as_posix()
-        path.write_text(render(drawn, name, robots, people, world), encoding="utf-8")
+        text = render(drawn, name, robots, people, world)
         if not check_files:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
             continue
-        # checked where it will live: its world is this folder
-        check = path if out == HERE else _beside(path, (HERE / rel).parent)
-        try:
-            prepare(check)
-        except UserError as exc:
-            print(f"{rel}: {exc}", file=sys.stderr)
-            failed += 1
-        else:
-            print(f"wrote {path}")
-        finally:
-            if check != path:
-                check.unlink()
+        check_in = None if out == HERE else (HERE / rel).parent
+        failed += not write_checked(path, text, rel, check_in)
     return 1 if failed else 0
 
 
