@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Generator
 
 import numpy as np
 import simpy
@@ -25,7 +26,7 @@ VERSION = 1
 def _simpy_part() -> None:
     env = simpy.Environment()
 
-    def ticker(env: simpy.Environment, dt: float) -> object:
+    def ticker(env: simpy.Environment, dt: float) -> Generator[simpy.Event, None, None]:
         for _ in range(4000):
             yield env.timeout(dt)
 
