@@ -474,3 +474,43 @@ def test_joined_trails_keep_the_radius_and_reach_the_goal(name: str, data: st.Da
         # point: at most about one waypoint spacing longer than a fresh descent
         assert length <= float(np.hypot(*np.diff(fresh, axis=0).T).sum()) + SPACING_M
     assert len(trails.paths) >= 1
+
+
+def _reference_cells(grid: OccupancyGrid, polylines: list[np.ndarray]) -> dict:
+    """The trail index written the plain way: every cell a segment's samples fall in, the
+    first visitor (earliest trail, earliest segment) winning."""
+    res = grid.resolution_m
+    cells: dict[tuple[int, int], tuple[int, int]] = {}
+    for tid, poly in enumerate(polylines):
+        for i in range(len(poly) - 1):
+            a, b = poly[i], poly[i + 1]
+            n = max(1, int(math.hypot(*(b - a)) / res) + 1)
+            for k in range(n):
+                p = a + (k / n) * (b - a)
+                rc = (int((p[1] - grid.origin[1]) / res), int((p[0] - grid.origin[0]) / res))
+                cells.setdefault(rc, (tid, i))
+    return cells
+
+
+@settings(max_examples=10, deadline=None)
+@given(name=st.sampled_from(sorted(WORLDS)), data=st.data())
+def test_the_trail_index_is_the_first_visitor_of_every_crossed_cell(
+    name: str, data: st.DataObject
+) -> None:
+    grid = _cached_grid(name)
+    goal = _navigable_point(data, grid)
+    field = compute_field(grid, goal)
+    trails = Trails(grid)
+    polylines = []
+    for _ in range(4):
+        start = _navigable_point(data, grid)
+        assume(math.dist(start, goal) > SPACING_M)
+        poly = descend(field, start, DESCENT_STEP_M, max_step_m=SPACING_M)
+        trails.add(poly)
+        polylines.append(poly)
+    expected = _reference_cells(grid, polylines)
+    rows, cols = grid.shape
+    for r in range(rows):
+        for c in range(cols):
+            assert trails.lookup(r, c) == expected.get((r, c)), (r, c)
+    assert trails.lookup(-1, 0) is None and trails.lookup(rows, cols) is None

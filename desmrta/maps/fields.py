@@ -101,23 +101,25 @@ def _sample(f: DistanceField, x: float, y: float) -> tuple[float, float, float]:
     tx = cx - c0
     ty = cy - r0
     rows, cols = grid.shape
+    # ``item`` reads a Python float: the path's descent samples the field a few hundred
+    # thousand times a study, and numpy scalars cost more to index and to add than floats
+    # (the same IEEE arithmetic, in the same order: the same paths to the last bit)
+    value_at, gx_at, gy_at = f.values.item, f.grad_x.item, f.grad_y.item
     total_w = value = gx = gy = 0.0
-    for dr, wy in ((0, 1.0 - ty), (1, ty)):
-        r = r0 + dr
+    for r, wy in ((r0, 1.0 - ty), (r0 + 1, ty)):
         if not 0 <= r < rows:
             continue
-        for dc, wx in ((0, 1.0 - tx), (1, tx)):
-            c = c0 + dc
+        for c, wx in ((c0, 1.0 - tx), (c0 + 1, tx)):
             if not 0 <= c < cols:
                 continue
-            v = f.values[r, c]
+            v = value_at(r, c)
             if v == math.inf:
                 continue
             w = wx * wy
             total_w += w
             value += w * v
-            gx += w * f.grad_x[r, c]
-            gy += w * f.grad_y[r, c]
+            gx += w * gx_at(r, c)
+            gy += w * gy_at(r, c)
     if total_w <= 1e-12:
         return math.inf, 0.0, 0.0
     return value / total_w, gx / total_w, gy / total_w
@@ -130,15 +132,23 @@ class Trails:
     would follow it from there on: it stops and takes the earlier path's rest instead.
     Paths from nearby starts meet at the doors and corners they all wrap, so most of a
     planning step's paths cost a few steps.
+
+    The index is one integer per grid cell (-1: no trail; else the trail's number in the
+    high 32 bits and the segment's in the low), so indexing a trail is a few array
+    operations and a lookup one read: a third of the memory of the goal's field itself.
     """
 
     def __init__(self, grid: OccupancyGrid):
         self.grid = grid
         self.paths: list[FloatArray] = []
-        self.cells: dict[tuple[int, int], tuple[int, int]] = {}
+        self.cells = np.full(grid.free.size, -1, dtype=np.int64)
 
     def lookup(self, r: int, c: int) -> tuple[int, int] | None:
-        return self.cells.get((r, c))
+        rows, cols = self.grid.shape
+        if not (0 <= r < rows and 0 <= c < cols):
+            return None
+        v: int = self.cells.item(r * cols + c)
+        return None if v < 0 else (v >> 32, v & 0xFFFFFFFF)
 
     def add(self, polyline: FloatArray, upto: int | None = None) -> None:
         """Index every cell the segments of ``polyline`` cross (first visitor wins).
@@ -161,11 +171,16 @@ class Trails:
             counts, counts
         )
         pts = a[seg] + u[:, None] * (b[seg] - a[seg])
-        cols = ((pts[:, 0] - self.grid.origin[0]) / res).astype(int).tolist()
-        rows = ((pts[:, 1] - self.grid.origin[1]) / res).astype(int).tolist()
-        cells = self.cells
-        for r, c, i in zip(rows, cols, seg.tolist(), strict=True):
-            cells.setdefault((r, c), (tid, i))
+        cols = ((pts[:, 0] - self.grid.origin[0]) / res).astype(np.int64)
+        rows = ((pts[:, 1] - self.grid.origin[1]) / res).astype(np.int64)
+        n_rows, n_cols = self.grid.shape
+        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
+        code = (rows * n_cols + cols)[inside]
+        # first visitor wins: a cell's first sample along this polyline, and only if no
+        # earlier trail has it
+        cell, first = np.unique(code, return_index=True)
+        free = self.cells[cell] < 0
+        self.cells[cell[free]] = (tid << 32) | seg[inside][first[free]]
 
 
 def descend(
@@ -199,7 +214,8 @@ def descend(
     pts = [(x, y)]
     limit = int(4 * value / h) + 4 * max(f.grid.shape)
     grid = f.grid
-    spare = grid.spare_m
+    spare = grid.spare_m.item
+    navigable = grid.navigable.item
     origin_x, origin_y = grid.origin
     rows, cols = grid.shape
     for _ in range(limit):
@@ -210,7 +226,7 @@ def descend(
             c = int((x - origin_x) / res)
             r = int((y - origin_y) / res)
             if 0 <= r < rows and 0 <= c < cols:
-                step = min(max_step_m, max(h, 0.5 * float(spare[r, c])), value)
+                step = min(max_step_m, max(h, 0.5 * spare(r, c)), value)
         norm = math.hypot(gx, gy)
         moved = False
         if norm > 1e-9:
@@ -219,7 +235,15 @@ def descend(
             # the sample extrapolates into a non-navigable cell from its navigable neighbours,
             # and along a wall the field's gradient leans into it: a step may not leave the
             # navigable cells, or the path would eat the clearance margin
-            if nv < value - 0.25 * step and grid.is_navigable((nx, ny)):
+            # (grid.is_navigable, inlined: a call per step is a fifth of the descent's time)
+            nc = (nx - origin_x) / res
+            nr = (ny - origin_y) / res
+            if (
+                nv < value - 0.25 * step
+                and 0 <= nr < rows
+                and 0 <= nc < cols
+                and navigable(int(nr), int(nc))
+            ):
                 x, y, value, gx, gy = nx, ny, nv, ngx, ngy
                 moved = True
         if not moved:
@@ -252,13 +276,16 @@ def _crossed(
 ) -> tuple[int, int] | None:
     """The first indexed cell on the step from ``a`` to ``b``, if any."""
     n = max(1, int(math.hypot(b[0] - a[0], b[1] - a[1]) / res))
+    rows, cols = trails.grid.shape
+    cell_at = trails.cells.item
     for k in range(1, n + 1):
         u = k / n
-        hit = trails.lookup(
-            int((a[1] + u * (b[1] - a[1]) - oy) / res), int((a[0] + u * (b[0] - a[0]) - ox) / res)
-        )
-        if hit is not None:
-            return hit
+        r = int((a[1] + u * (b[1] - a[1]) - oy) / res)
+        c = int((a[0] + u * (b[0] - a[0]) - ox) / res)
+        if 0 <= r < rows and 0 <= c < cols:
+            v: int = cell_at(r * cols + c)
+            if v >= 0:
+                return v >> 32, v & 0xFFFFFFFF
     return None
 
 

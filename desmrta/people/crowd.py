@@ -43,16 +43,21 @@ class Crowd:
         self._xy = np.concatenate([t.xy for t in trajectories])
         self._enter = np.array([t.t_enter for t in trajectories])
         self._exit = np.array([t.t_exit for t in trajectories])
+        # the bounds _locate clips to, once: it runs on every perception tick of the run
+        self._first_t = self._t[self._start][None, :]
+        self._last_t_knot = self._t[self._end][None, :]
+        self._idx_lo = self._start[None, :]
+        self._idx_hi = np.maximum(self._end - 1, self._start)[None, :]
+        self._end_row = self._end[None, :]
 
     def _locate(self, times: FloatArray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
         """Segment start index, interpolation weight and the shifted query per (time, person)."""
         q = (np.asarray(times, dtype=float)[:, None] - self._lo) + self._offsets[None, :]
-        first_t = self._t[self._start]
-        last_t = self._t[self._end]
-        q = np.clip(q, first_t[None, :], last_t[None, :])
+        # np.minimum(np.maximum(…)) is np.clip's arithmetic without its dispatch
+        q = np.minimum(np.maximum(q, self._first_t), self._last_t_knot)
         idx = np.searchsorted(self._t, q, side="right") - 1
-        idx = np.clip(idx, self._start[None, :], np.maximum(self._end - 1, self._start)[None, :])
-        nxt = np.minimum(idx + 1, self._end[None, :])
+        idx = np.minimum(np.maximum(idx, self._idx_lo), self._idx_hi)
+        nxt = np.minimum(idx + 1, self._end_row)
         t0 = self._t[idx]
         t1 = self._t[nxt]
         dt = t1 - t0
@@ -83,7 +88,7 @@ class Crowd:
         if not velocities:
             return xy, np.zeros(0)
         q = (times[:, None] - self._lo) + self._offsets[None, :]
-        inside = (q >= self._t[self._start][None, :]) & (q < self._t[self._end][None, :])
+        inside = (q >= self._first_t) & (q < self._last_t_knot)
         dt = (self._t[nxt] - self._t[idx])[..., None]
         v = np.where(dt > 0, (self._xy[nxt] - self._xy[idx]) / np.where(dt > 0, dt, 1.0), 0.0)
         v[~inside | absent] = 0.0

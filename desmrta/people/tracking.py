@@ -209,12 +209,14 @@ class Tracker:
         self.p[idx] = p
         self.t[idx] = t_obs
         horizon = t_obs - self.window_s
-        for j, i in enumerate(idx.tolist()):
-            h = self._hist[i]
+        hist = self._hist
+        # iterating the arrays yields their rows as views, as z[j] would, for less
+        for i, zj, xj, pj in zip(idx.tolist(), z, x, p, strict=True):
+            h = hist[i]
             h.t.append(t_obs)
-            h.z.append(z[j])
-            h.x.append(x[j])
-            h.p.append(p[j])
+            h.z.append(zj)
+            h.x.append(xj)
+            h.p.append(pj)
             if h.t[0] < horizon:
                 self._fold(i, horizon)
 
@@ -410,7 +412,7 @@ def _predict(
     to all tracks in two batched products.
     """
     dt = np.asarray(dt, dtype=float)
-    if len(dt) and np.all(dt == dt[0]):
+    if len(dt) and (dt == dt[0]).all():
         f, ft, qm = _fq(float(dt[0]), q)
         return x @ ft, f @ p @ ft + qm
     d = dt[:, None, None]
