@@ -1,12 +1,18 @@
 """Scaling of desmrta with team size, crowd size and task count, one factor at a time.
 
-    python benchmarks/scaling.py [--world worlds/aws-hospital] [--quick] [--json FILE]
+    python benchmarks/scaling.py [--world worlds/aws-hospital] [--quick] [--limit S]
+                                 [--json FILE] [--big] [--fleet FILE --fleet-limit S]
 
 Scenarios are generated on the fly in a real world (the AWS RoboMaker hospital by
 default): robots and tasks at random navigable places, people walking back and forth
 along random routes of the world's navigation graph (so nobody stands on a path for good).
-Everything is drawn from a fixed seed. Reported: wall time per simulated second, caches
-warm, and the exponent of a power-law fit per factor.
+Everything is drawn from a fixed seed. The runs use the settings the fleet scenarios use
+(``worlds/aws-hospital/fleet-*.toml``: the compiled risk, a tick's shared detections fused
+in one update) and the defaults otherwise (waypoints at the grid's 0.05 m, ``fmm``
+navigation). Reported: CPU time per simulated second (caches warm), the same as a ratio
+to the fixed reference workload (``benchmarks/reference.py``) timed in the same run, and
+the exponent of a power-law fit per factor over issue 15's ranges (robots 2 → 32, people
+12 → 200, tasks 5 → 64).
 """
 
 from __future__ import annotations
@@ -28,6 +34,9 @@ SWEEPS = {
     "robots": [2, 4, 10, 20, 32],
     "tasks": [1, 5, 20, 64],
 }
+#: issue 15's ranges for the fitted exponents, and its bound on each
+FIT_RANGE = {"people": (12, 200), "robots": (2, 32), "tasks": (5, 64)}
+TARGET = {"people": 0.5, "robots": 1.0, "tasks": 0.5}
 
 
 def places(world_dir: Path, n: int, rng: np.random.Generator) -> list[tuple[float, float]]:
@@ -69,6 +78,11 @@ def scenario(
         f"time_limit_s = {limit_s}",
         "[invariants]",
         "deadlock_window_s = 1e6",  # a scaling run measures time; it must not stop early
+        # the fleet scenarios' settings (worlds/aws-hospital/fleet-*.toml)
+        "[market]",
+        'risk_backend = "numba"',
+        "[tracking]",
+        'fuse_shared = "per_tick"',
     ]
     for i in range(robots):
         lines += ["[[robots]]", f'id = "robot{i + 1}"', f"start = [{pts[i][0]}, {pts[i][1]}]"]
@@ -99,9 +113,9 @@ def measure(
             scenario(world_dir, robots, people, tasks, limit_s, seed=7), encoding="utf-8"
         )
         run_scenario(path, seed=1, overrides=["time_limit_s=5.0"])  # warm fields and caches
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         o = run_scenario(path, seed=1)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim = float(o.record["sim_time_s"])
     return {
         "robots": robots,
@@ -109,8 +123,32 @@ def measure(
         "tasks": tasks,
         "sim_s": sim,
         "wall_s": wall,
+        "cpu_s": cpu,
         "wall_per_sim_s": wall / sim,
+        "cpu_per_sim_s": cpu / sim,
         "tasks_done": sum(t["done"] for t in o.record["tasks"]),
+    }
+
+
+def measure_file(path: Path, limit_s: float) -> dict[str, Any]:
+    """A shipped scenario (e.g. ``fleet-32.toml``) for ``limit_s`` simulated seconds."""
+    from desmrta.api import run_scenario
+
+    run_scenario(path, seed=1, overrides=["time_limit_s=2.0"])  # warm fields and caches
+    t0, c0 = time.perf_counter(), time.process_time()
+    o = run_scenario(path, seed=1, overrides=[f"time_limit_s={limit_s}"])
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim = float(o.record["sim_time_s"])
+    tasks = o.record["tasks"]
+    return {
+        "scenario": str(path),
+        "sim_s": sim,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "wall_per_sim_s": wall / sim,
+        "cpu_per_sim_s": cpu / sim,
+        "tasks": len(tasks),
+        "tasks_done": sum(t["done"] for t in tasks),
     }
 
 
@@ -120,32 +158,62 @@ def exponent(xs: list[float], ys: list[float]) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from reference import reference_s
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", type=Path, default=ROOT / "worlds" / "aws-hospital")
-    ap.add_argument("--quick", action="store_true", help="shorter runs, smaller sweeps")
+    ap.add_argument("--quick", action="store_true", help="30 simulated s per run")
+    ap.add_argument("--limit", type=float, help="simulated seconds per run (default 120)")
+    ap.add_argument("--only", choices=sorted(SWEEPS), action="append", help="sweep(s) to run")
     ap.add_argument("--json", type=Path)
     ap.add_argument(
         "--big", action="store_true", help="also 32 robots, 200 people, 64 tasks, 600 s"
     )
+    ap.add_argument("--fleet", type=Path, help="also run this scenario file (fleet-32.toml)")
+    ap.add_argument("--fleet-limit", type=float, default=600.0, help="its simulated seconds")
     args = ap.parse_args(argv)
-    limit = 30.0 if args.quick else 120.0
-    out: dict[str, Any] = {"world": str(args.world), "limit_s": limit, "sweeps": {}}
+    limit = args.limit or (30.0 if args.quick else 120.0)
+    ref = reference_s()
+    out: dict[str, Any] = {
+        "world": str(args.world),
+        "limit_s": limit,
+        "reference_s": ref,
+        "sweeps": {},
+    }
+    print(f"reference workload: {ref * 1e3:.1f} ms", flush=True)
     for factor, values in SWEEPS.items():
-        if args.quick:
-            values = values[:3]
+        if args.only and factor not in args.only:
+            continue
         rows = []
         for v in values:
             cfg = dict(BASE, **{factor: v})
             row = measure(args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit)
+            row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / ref
             rows.append(row)
             print(json.dumps(row), flush=True)
-        fit = exponent([r[factor] for r in rows], [r["wall_per_sim_s"] for r in rows])
-        out["sweeps"][factor] = {"rows": rows, "exponent": fit}
-        print(f"{factor}: wall per simulated second ~ {factor}^{fit:.2f}", flush=True)
+        lo, hi = FIT_RANGE[factor]
+        fit_rows = [r for r in rows if lo <= r[factor] <= hi]
+        fit = exponent([r[factor] for r in fit_rows], [r["cpu_per_sim_s"] for r in fit_rows])
+        out["sweeps"][factor] = {"rows": rows, "exponent": fit, "fit_range": [lo, hi]}
+        verdict = "met" if fit <= TARGET[factor] else "NOT met"
+        print(
+            f"{factor} {lo} -> {hi}: CPU per simulated second ~ {factor}^{fit:.2f} "
+            f"(target <= {TARGET[factor]}: {verdict})",
+            flush=True,
+        )
     if args.big:
         row = measure(args.world, 32, 200, 64, 600.0)
         out["big"] = row
         print(json.dumps(row), flush=True)
+    if args.fleet:
+        row = measure_file(args.fleet, args.fleet_limit)
+        row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / ref
+        out["fleet"] = row
+        print(json.dumps(row), flush=True)
+    # the reference again at the end: a machine whose speed drifted during the run shows
+    out["reference_end_s"] = reference_s()
+    print(f"reference workload at the end: {out['reference_end_s'] * 1e3:.1f} ms", flush=True)
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
     return 0

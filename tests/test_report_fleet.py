@@ -50,3 +50,18 @@ def test_one_fleet_size_gets_no_fleet_figure(tmp_path: Path) -> None:
     run_study(_study(tmp_path, [2]), out, jobs=1, progress=False)
     summary = build_report(out)
     assert not any("fleet" in f for f in summary.files)
+
+
+def test_fleet_sizes_that_differ_in_their_tasks_too_get_no_fleet_figure(tmp_path: Path) -> None:
+    """As the paper's study: 2 and 3 robots, but not at the same tasks and crowd."""
+    study = _study(tmp_path, [1, 2])
+    two = tmp_path / "r2.toml"
+    two.write_text(
+        two.read_text(encoding="utf-8") + '[[tasks]]\nid = "task2"\nlocation = "task_a"\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    run_study(study, out, jobs=1, progress=False)
+    summary = build_report(out)
+    assert summary.ok == summary.runs == 4
+    assert not any("fleet" in f for f in summary.files)

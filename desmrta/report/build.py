@@ -205,16 +205,30 @@ def _figure_jobs(
             ordered = [chosen[c] for c in sorted(chosen, key=codes.code_order)]
             world = _world_path(ordered[0][1], manifest)
             jobs.append(_Config(title, world, ordered, img / f"map-{k}.png"))
-    fleet = _fleet_rows(rows)
+    fleet = _fleet_rows(rows, manifest)
     if fleet:
         jobs.insert(0, _Fleet("fleet sizing", fleet, label, codes, img / "fleet.png"))
     return jobs
 
 
-def _fleet_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The ok runs, if they span two fleet sizes or more (a fleet-sizing study), else []."""
+def _fleet_rows(rows: list[dict[str, Any]], manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ok runs of a fleet-sizing study, else [].
+
+    A fleet-size comparison holds everything but the fleet: runs count when, in their
+    world, at their crowd level (``people``) and task count, there are two fleet sizes or
+    more. The paper's study has 2 and 3 robots, but in configurations that differ in their
+    people and tasks too: a line through them would not be a fleet size's effect.
+    """
     ok = [r for r in rows if r.get("status") == "ok" and r.get("robots") is not None]
-    return ok if len({len(r["robots"]) for r in ok}) >= 2 else []
+    worlds: dict[str, Path | None] = {}
+    groups: dict[tuple[str, int, int], list[dict[str, Any]]] = defaultdict(list)
+    for r in ok:
+        file = str(r.get("scenario_file"))
+        if file not in worlds:
+            worlds[file] = _world_path(r, manifest)
+        key = (str(worlds[file]), int(r.get("people") or 0), len(r.get("tasks") or ()))
+        groups[key].append(r)
+    return [r for g in groups.values() if len({len(r["robots"]) for r in g}) >= 2 for r in g]
 
 
 def _sections(drawn: list[list[Figure]]) -> list[Figure]:
