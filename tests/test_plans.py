@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from desmrta.coordination.plans import CostTable, best_plan, count_sequences
 
@@ -186,3 +189,47 @@ def test_bounded_enumeration_keeps_at_least_a_plan_s_worth_of_tasks() -> None:
     plan, _ = best_plan(CLUSTER, ["x", "y", "z", "w"], 2, max_sequences=1)
     assert set(plan) <= {"x", "y"}
     assert len(plan) == 2
+
+
+def _enumerated(table: CostTable, pool: list[str], room: int, prefix: tuple[str, ...]):
+    """The enumeration best_plan's pruned search must equal: every sequence, in
+    permutations' order, with the table's own balance and the same tie rule."""
+    best, best_b = prefix, table.balance(prefix) if prefix else 0.0
+    for m in range(1, room + 1):
+        for seq in itertools.permutations(pool, m):
+            plan = (*prefix, *seq)
+            b = table.balance(plan)
+            if b > best_b + 1e-9 or (abs(b - best_b) <= 1e-9 and plan < best):
+                best, best_b = plan, b
+    return best, best_b
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    n=st.integers(1, 6),
+    seed=st.integers(0, 10_000),
+    max_len=st.integers(1, 3),
+    with_prefix=st.booleans(),
+    coarse=st.booleans(),
+)
+def test_the_pruned_search_finds_exactly_what_the_full_enumeration_finds(
+    n: int, seed: int, max_len: int, with_prefix: bool, coarse: bool
+) -> None:
+    """Same plan and the same balance to the last bit, ties included: coarse costs (whole
+    metres, revenue 10) make equal balances common, so the tie rule is exercised too."""
+    rng = random.Random(seed)
+    tasks = [f"t{k}" for k in range(n)]
+
+    def cost() -> float:
+        return float(rng.randint(0, 12)) if coarse else rng.uniform(0.0, 60.0)
+
+    start = {t: cost() for t in tasks}
+    between = {a: {b: cost() for b in tasks if b != a} for a in tasks}
+    risk = {t: (cost() / 4 if rng.random() < 0.5 else 0.0) for t in tasks}
+    table = CostTable(start, between, risk, 10.0 if coarse else 100.0)
+    prefix = (tasks[0],) if with_prefix and n > 1 and max_len > 1 else ()
+    pool = [t for t in tasks if t not in prefix]
+    got = best_plan(table, tasks, max_len, prefix=prefix)
+    want = _enumerated(table, pool, max_len - len(prefix), prefix)
+    assert got[0] == want[0]
+    assert got[1] == want[1]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -128,8 +129,9 @@ class Market(ActiveCoordination):
         # known person is σ_s·√(2π) = 1.25 m), so bids do not change with the spacing
         w = agent.market.risk_weight * agent.waypoint_spacing_m
         risk_cost = {t: w * gamma[t] for t in tasks}
-        between = {a: {b: self._dist_between(agent, a, b) for b in tasks if b != a} for a in tasks}
-        table = CostTable(dist, between, risk_cost, agent.market.revenue)
+        # task-to-task distances on demand: a plan reads a few, and building all T² of them
+        # every planning step was a fleet's cost that grew with the square of its tasks
+        table = CostTable(dist, _Between(self, agent, tasks), risk_cost, agent.market.revenue)
         direct = {t: dist[t] + risk_cost[t] for t in tasks}
         ev = Evaluation(
             agent.now,
@@ -434,3 +436,36 @@ class Market(ActiveCoordination):
             "plan": list(self.plan),
             "contracts": sorted((t, sorted(p)) for t, p in self.contracts),
         }
+
+
+class _Between(Mapping[str, Mapping[str, float]]):
+    """``between[a][b]`` over an evaluation's tasks: the FMM distance from task a's
+    location to task b's, read from the market's cache and filled on first use (static:
+    tasks do not move)."""
+
+    def __init__(self, market: Market, agent: Agent, tasks: Sequence[str]):
+        self._market, self._agent, self._tasks = market, agent, tuple(tasks)
+
+    def __getitem__(self, a: str) -> Mapping[str, float]:
+        return _BetweenRow(self, a)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._tasks)
+
+    def __len__(self) -> int:
+        return len(self._tasks)
+
+
+class _BetweenRow(Mapping[str, float]):
+    def __init__(self, table: _Between, a: str):
+        self._table, self._a = table, a
+
+    def __getitem__(self, b: str) -> float:
+        t = self._table
+        return t._market._dist_between(t._agent, self._a, b)
+
+    def __iter__(self) -> Iterator[str]:
+        return (b for b in self._table._tasks if b != self._a)
+
+    def __len__(self) -> int:
+        return len(self._table._tasks) - (self._a in self._table._tasks)

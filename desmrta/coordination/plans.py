@@ -84,12 +84,78 @@ def best_plan(
     pool = _bounded_pool(table, pool, room, max_sequences)
     best: tuple[str, ...] = tuple(prefix)
     best_b = table.balance(best) if prefix else 0.0
+    # the table's numbers for these tasks in plain dicts, read once
+    members = [*prefix, *pool]
+    start = {t: table.start[t] for t in members}
+    risk = {t: table.risk_cost[t] for t in members}
+    between = {a: {b: table.between[a][b] for b in members if b != a} for a in members}
+    revenue = table.revenue
     for m in range(1, room + 1):
-        for seq in itertools.permutations(pool, m):
-            plan = (*prefix, *seq)
-            b = table.balance(plan)
-            if b > best_b + 1e-9 or (abs(b - best_b) <= 1e-9 and plan < best):
-                best, best_b = plan, b
+        best, best_b = _search(prefix, pool, m, start, between, risk, revenue, best, best_b)
+    return best, best_b
+
+
+def _search(
+    prefix: Sequence[str],
+    pool: Sequence[str],
+    m: int,
+    start: Mapping[str, float],
+    between: Mapping[str, Mapping[str, float]],
+    risk: Mapping[str, float],
+    revenue: float,
+    best: tuple[str, ...],
+    best_b: float,
+) -> tuple[tuple[str, ...], float]:
+    """The best plan so far after visiting the plans ``(*prefix, *seq)`` for every ``seq`` of
+    ``m`` tasks of ``pool``, in ``itertools.permutations(pool, m)``'s order.
+
+    Each balance is ``CostTable.balance``'s expression with its additions in the same
+    order, kept as partial sums along the branch (the same floats). A branch is cut where
+    no completion can beat the best by more than the tie tolerance: distances and risk
+    costs are ≥ 0 and rounding is monotone, so ``revenue·len − (partial cost + partial
+    risk)`` bounds every completion's balance. The plans of a cut branch would have been
+    visited next, with this same best, and none of them could have replaced it: the result
+    is exactly the unpruned enumeration's.
+    """
+    full = len(prefix) + m
+    top = revenue * full
+    if prefix:
+        total0 = start[prefix[0]]
+        for a, b in itertools.pairwise(prefix):
+            total0 += between[a][b]
+        risk0 = sum(risk[t] for t in prefix)
+    n = len(pool)
+    used = [False] * n
+    seq: list[str] = []
+
+    def visit(depth: int, last: str | None, total: float, rsum: float) -> None:
+        nonlocal best, best_b
+        for i in range(n):
+            if used[i]:
+                continue
+            t = pool[i]
+            if last is None:
+                tot = start[t]
+                rs = 0 + risk[t]
+            else:
+                tot = total + between[last][t]
+                rs = rsum + risk[t]
+            if depth + 1 == m:
+                plan = (*prefix, *seq, t)
+                b = top - (tot + rs)
+                if b > best_b + 1e-9 or (abs(b - best_b) <= 1e-9 and plan < best):
+                    best, best_b = plan, b
+            elif top - (tot + rs) >= best_b - 1e-9:
+                used[i] = True
+                seq.append(t)
+                visit(depth + 1, t, tot, rs)
+                seq.pop()
+                used[i] = False
+
+    if prefix:
+        visit(0, prefix[-1], total0, risk0)
+    else:
+        visit(0, None, 0.0, 0.0)
     return best, best_b
 
 
