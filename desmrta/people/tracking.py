@@ -96,6 +96,15 @@ class Tracker:
         z = np.asarray(z, dtype=float).reshape(-1, 2)
         index = self._index
         idx = [index.get(pid, -1) for pid in ids]
+        if idx and -1 not in idx:
+            # the common case, every person tracked already: the general path below without
+            # its bookkeeping lists (the same updates, in the same order)
+            rows = np.array(idx)
+            late = self.t[rows] > t_obs
+            if not late.any():
+                self._batch_update(rows, t_obs, z.copy())
+                self._touch(rows, t_obs, direct)
+                return
         if -1 in idx:
             for j, pid in enumerate(ids):
                 if idx[j] == -1:
@@ -115,10 +124,13 @@ class Tracker:
                 known = [j for j, k in zip(known, keep.tolist(), strict=True) if k]
             if len(rows):
                 self._batch_update(rows, t_obs, z[known])
-        touched = np.array([index[pid] for pid in ids])
-        self.last_seen[touched] = np.maximum(self.last_seen[touched], t_obs)
+        self._touch(np.array([index[pid] for pid in ids]), t_obs, direct)
+
+    def _touch(self, rows: np.ndarray, t_obs: float, direct: bool) -> None:
+        """Tracks ``rows`` were measured at ``t_obs`` (by this robot itself if ``direct``)."""
+        self.last_seen[rows] = np.maximum(self.last_seen[rows], t_obs)
         if direct:
-            self.last_direct[touched] = np.maximum(self.last_direct[touched], t_obs)
+            self.last_direct[rows] = np.maximum(self.last_direct[rows], t_obs)
 
     def update_shared(self, payload: Mapping[str, Any], now: float) -> None:
         """Fuse a teammate's ``detections`` message (stamped with its observation time)."""
@@ -449,10 +461,9 @@ def _update(x: FloatArray, p: FloatArray, z: FloatArray, r: float) -> tuple[Floa
     s01 = p[:, 0, 1]
     s11 = p[:, 1, 1] + r
     det = s00 * s11 - s01 * s01
-    s_inv = np.empty((len(x), 2, 2))
-    s_inv[:, 0, 0] = s11 / det
-    s_inv[:, 0, 1] = s_inv[:, 1, 0] = -s01 / det
-    s_inv[:, 1, 1] = s00 / det
+    # the four entries, each divided by det as before, in one stack and one division
+    neg = -s01
+    s_inv = np.stack((s11, neg, neg, s00), axis=-1).reshape(-1, 2, 2) / det[:, None, None]
     k = p[:, :, :2] @ s_inv  # (N, 4, 2)
     x = x + (k @ y[:, :, None])[:, :, 0]
     p = p - k @ p[:, :2, :]
