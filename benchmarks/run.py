@@ -365,6 +365,11 @@ def markdown(res: dict[str, Any]) -> str:
         f"{m['numpy']}, scipy {m['scipy']}, shapely {m['shapely']}, simpy {m['simpy']}. "
         "Medians over repeats after a warm-up. Wall-clock figures are reported, never gated.",
         "",
+        f"Reference workload (`benchmarks/reference.py`, fixed: SimPy events, small numpy "
+        f"calls, plain Python) in this run: {res['reference_s'] * 1e3:.1f} ms at the start, "
+        f"{res['reference_end_s'] * 1e3:.1f} ms at the end; figures marked ×ref are in units "
+        "of the start's.",
+        "",
         "## Hot paths",
         "",
         "| hot path | measured | reference in the same run |",
@@ -395,13 +400,16 @@ def markdown(res: dict[str, Any]) -> str:
         "",
         "## Whole runs (fields cached)",
         "",
-        "| scenario | strategy | perception | wall [ms] | simulated [s] | real-time factor |",
-        "|---|---|---|---|---|---|",
+        "| scenario | strategy | perception | wall [ms] | wall [×ref] | simulated [s] "
+        "| real-time factor |",
+        "|---|---|---|---|---|---|---|",
     ]
+    ref_ms = res["reference_s"] * 1e3
     for row in res["runs"]:
         lines.append(
             f"| {row['scenario']} | {row['strategy']} | {row['perception']} | "
-            f"{row['wall_ms']:.0f} | {row['sim_s']:.1f} | {row['real_time_factor']:.0f}× |"
+            f"{row['wall_ms']:.0f} | {row['wall_ms'] / ref_ms:.2f} | {row['sim_s']:.1f} | "
+            f"{row['real_time_factor']:.0f}× |"
         )
     nv = res.get("navigation")
     if nv:
@@ -427,13 +435,13 @@ def markdown(res: dict[str, Any]) -> str:
         "",
         "## Study throughput (`studies/paper-arenas.toml`)",
         "",
-        "| executor | jobs | runs | wall [s] | runs/s |",
-        "|---|---|---|---|---|",
+        "| executor | jobs | runs | wall [s] | wall [×ref] | runs/s |",
+        "|---|---|---|---|---|---|",
     ]
     for row in res["study"]:
         lines.append(
             f"| {row['executor']} | {row['jobs']} | {row['runs']} | {row['wall_s']:.2f} | "
-            f"{row['runs_per_s']:.1f} |"
+            f"{row['wall_s'] / res['reference_s']:.1f} | {row['runs_per_s']:.1f} |"
         )
     c = res.get("ceiling")
     if c:
@@ -457,7 +465,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the figures as JSON here")
     ap.add_argument("--markdown", type=Path, help="write the tables here (docs/performance.md)")
     args = ap.parse_args(argv)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from reference import reference_s
+
     res: dict[str, Any] = {"quick": args.quick, "machine": machine()}
+    # machines differ 2-4x between sessions: every figure is also given in units of this
+    # fixed workload, timed at the start and again at the end of the same run
+    res["reference_s"] = reference_s()
     res["risk"] = bench_risk(args.quick)
     res["tracking"] = bench_tracking(args.quick)
     res["fmm"] = bench_fmm(args.quick)
@@ -467,6 +481,7 @@ def main(argv: list[str] | None = None) -> int:
     res["study"] = bench_study(args.quick)
     if not args.quick:
         res["ceiling"] = bench_ceiling(args.quick)
+    res["reference_end_s"] = reference_s()
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     text = markdown(res)
     print(text)

@@ -166,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="30 simulated s per run")
     ap.add_argument("--limit", type=float, help="simulated seconds per run (default 120)")
     ap.add_argument("--only", choices=sorted(SWEEPS), action="append", help="sweep(s) to run")
+    ap.add_argument("--no-sweeps", action="store_true", help="only --big / --fleet")
     ap.add_argument("--json", type=Path)
     ap.add_argument(
         "--big", action="store_true", help="also 32 robots, 200 people, 64 tasks, 600 s"
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f"reference workload: {ref * 1e3:.1f} ms", flush=True)
     for factor, values in SWEEPS.items():
-        if args.only and factor not in args.only:
+        if args.no_sweeps or (args.only and factor not in args.only):
             continue
         rows = []
         for v in values:
