@@ -305,8 +305,8 @@ def test_dwa_robot_stopped_off_the_inflated_grid_sets_off() -> None:
         .build(None, scenario.world, dict(scenario.task_xy), spec)
     )
     xy = np.array([20.905, 6.5482])
-    row, col, _ = dwa._cell(float(xy[0]), float(xy[1]))
-    assert not dwa.grid.navigable[row, col]
+    row, col = dwa.grid.cell_of(xy[None])
+    assert not dwa.grid.navigable[row[0], col[0]]
     v = np.zeros(2)
     d0 = dwa.distance("task1", (float(xy[0]), float(xy[1])))
     for _ in range(20):

@@ -22,6 +22,10 @@ keeps the best admissible one:
 
 No admissible motion leaves the robot standing (the kernel reports it as a halt): a person
 in a corridor too narrow to pass makes it wait.
+
+The rollouts and their scores run as one compiled loop (``backend = "numba"``, the
+default: :mod:`desmrta_builtins.dwa_compiled`), the same operations as the numpy passes of
+:meth:`DWANavigator._choose`, which stay the reference (``backend = "numpy"``).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -44,9 +48,12 @@ from desmrta import (
     spec_field,
 )
 from desmrta.maps import OccupancyGrid
+from desmrta_builtins.dwa_grid import PaddedGrid
 from desmrta_builtins.navigation import FMMNavigation, FMMNavigator, FMMParams
 
 XY = tuple[float, float]
+#: rollout points the compiled loop takes (``dwa_compiled.MAX_POINTS``; tested equal)
+MAX_COMPILED_POINTS = 128
 
 
 @dataclass(frozen=True)
@@ -110,31 +117,11 @@ class DWAParams(FMMParams):
         0.5, gt=0.0, doc="laser returns closer than clearance + this add nearness cost"
     )
     weight_speed: float = spec_field(0.1, ge=0.0, doc="score of speed")
-
-
-@dataclass(frozen=True)
-class PaddedGrid:
-    """The inflated grid's masks, flattened and padded by more than any rollout (5 m/s,
-    the fastest robot a scenario may declare, over the horizon) or laser ray reaches, so
-    the points of a tick need no bounds test; once per grid and reach, not per run."""
-
-    origin: FloatArray  # (2,) the padded grid's corner [m]
-    cols: int
-    navigable: np.ndarray  # off the map: not navigable
-    clearance_m: FloatArray  # off the map: -inf
-    free: np.ndarray  # off the map the lasers see through (nothing there to block them)
-
-    @classmethod
-    def of(cls, grid: OccupancyGrid, params: DWAParams) -> PaddedGrid:
-        reach_m = max(5.0 * params.horizon_s, params.laser_range_m)
-        pad = math.ceil(reach_m / grid.resolution_m) + 2
-        return cls(
-            origin=np.asarray(grid.origin, dtype=float) - pad * grid.resolution_m,
-            cols=int(grid.shape[1]) + 2 * pad,
-            navigable=np.pad(grid.navigable, pad, constant_values=False).ravel(),
-            clearance_m=np.pad(grid.clearance_m, pad, constant_values=-np.inf).ravel(),
-            free=np.pad(grid.free, pad, constant_values=True).ravel(),
-        )
+    backend: Literal["numpy", "numba"] = spec_field(
+        "numba",
+        doc="numba: the rollouts and scoring as one compiled loop (dwa_compiled), the same "
+        "commands; numpy: vectorised passes, the reference",
+    )
 
 
 class DWANavigator:
@@ -160,19 +147,52 @@ class DWANavigator:
         #: now and every rollout time, for one prediction of the tracks a tick
         self._t0k: FloatArray = np.concatenate(([0.0], self._tk))
         self._los_w = np.linspace(0.0, 1.0, 24)[1:-1]
+        k1 = len(self._t0k)
+        self._no_tracks = (np.zeros((0, k1, 2)), np.zeros((0, k1)), np.zeros((0, 2)))
         g = self.grid
-        self._ox, self._oy = float(g.origin[0]), float(g.origin[1])
-        self._nr, self._nc = int(g.shape[0]), int(g.shape[1])
-        self._origin: FloatArray = np.array([self._ox, self._oy])
         self._spacing = max(nav.spacing_m, 1e-3)
         self._reach = max(2, int(3.0 / self._spacing))
         self._inv_res = 1.0 / g.resolution_m
-        pad = padded if padded is not None else PaddedGrid.of(g, params)
+        pad = (
+            padded if padded is not None else PaddedGrid(g, params.horizon_s, params.laser_range_m)
+        )
+        self._pad = pad
         self._pad_origin = pad.origin
         self._ncp = pad.cols
         self._nav_pad = pad.navigable
         self._clear_pad = pad.clearance_m
         self._free_pad = pad.free
+        self._compiled: Any = None
+        if params.backend == "numba" and len(self._tk) <= MAX_COMPILED_POINTS:
+            from desmrta_builtins import dwa_compiled
+
+            self._compiled = dwa_compiled.kernel()
+            r = nav.robot_radius_m
+            self._consts = dwa_compiled.Consts(
+                accel_mps2=params.accel_mps2,
+                rollout_step_s=params.rollout_step_s,
+                origin_x=float(g.origin[0]),
+                origin_y=float(g.origin[1]),
+                resolution_m=g.resolution_m,
+                pad_x=float(pad.origin[0]),
+                pad_y=float(pad.origin[1]),
+                inv_res=self._inv_res,
+                pad_cols=pad.cols,
+                laser_range2=params.laser_range_m**2,
+                clear_person_m=r + params.person_radius_m + params.person_margin_m,
+                clear_robot_m=2 * r + params.robot_margin_m,
+                gate2=params.track_gate_m**2,
+                goal_tolerance_m=params.goal_tolerance_m,
+                set_off_speed_mps=params.set_off_speed_mps,
+                path_reach=self._reach,
+                weight_progress=params.weight_progress,
+                weight_speed=params.weight_speed,
+                weight_path=params.weight_path,
+                weight_obstacle=params.weight_obstacle,
+                obstacle_ramp_m=params.obstacle_ramp_m,
+                weight_social=params.weight_social,
+                social_s2=params.social_sigma_m**2,
+            )
 
     # -- the global part: fmm's own -------------------------------------------------------
 
@@ -202,7 +222,7 @@ class DWANavigator:
         if d_end <= p.goal_tolerance_m:
             return None
         values = self.fmm.field(view.goal).values
-        f0 = self._field_point(values, x0x, x0y)
+        f0 = self._pad.field_point(values, x0x, x0y)
         if not math.isfinite(f0):
             # off the inflated grid (a robot that stopped in a cell next to it): measure
             # progress from the nearest navigable cell's distance, or standing (progress 0)
@@ -217,10 +237,50 @@ class DWANavigator:
             # the last step: land on the end of the path (the field is too coarse to tell
             # the last centimetres apart)
             vel = np.vstack([vel, ((end - x0) / view.period_s)[None]])
+        tracks = self._tracks(view)
+        scale = max(vmax * p.horizon_s, 1e-9)
+        # no rollout can reach the goal: only the last good points' field is read
+        far = f0 - vmax * p.horizon_s > p.goal_tolerance_m + 0.1
+        if self._compiled is not None:
+            choice = self._choose_compiled(view, vel, values, f0, far, tracks)
+        else:
+            choice = self._choose(view, vel, values, f0, far, tracks)
+        best, ok0, prog, speed_best, _ = choice
+        if best < 0:
+            # nothing admissible: brake as hard as the window allows (the first candidate)
+            v = vel[0]
+            return (float(v[0]), float(v[1]))
+        v = vel[best]
+        if speed_best < 1e-3:
+            return (0.0, 0.0)  # standing: the kernel reports the robot halted
+        standing = abs(view.velocity[0]) + abs(view.velocity[1]) < 1e-9
+        if standing and ok0 and prog * scale < p.resume_progress_m:
+            # hysteresis: a waiting robot sets off again only for real progress, not to
+            # shuffle millimetres between two equally bad spots (a livelock the deadlock
+            # guard could not tell from driving); standing must be safe (candidate 0 of a
+            # standing robot is standing still)
+            return (0.0, 0.0)
+        return (float(v[0]), float(v[1]))
+
+    def _choose(
+        self,
+        view: LocalView,
+        vel: FloatArray,
+        values: FloatArray,
+        f0: float,
+        far: bool,
+        tracks: _Tracks | None,
+    ) -> tuple[int, bool, float, float, FloatArray]:
+        """The best admissible candidate of ``vel`` (S, 2) (-1: none), whether candidate 0
+        is admissible, the best one's progress and speed, and every candidate's cost (S,)
+        (inf: not admissible): the numpy reference."""
+        p = self.params
+        x0 = view.xy
+        x0x, x0y = float(x0[0]), float(x0[1])
+        vmax = view.speed_mps
         n_s, k_n = len(vel), len(self._tk)
         pts = x0 + vel[:, None, :] * self._tk3  # (S, K, 2)
-        static_bad = self._off_grid(pts, x0x, x0y)  # (S, K)
-        tracks = self._tracks(view)
+        static_bad = self._pad.off_grid(pts, x0x, x0y)  # (S, K)
         obs, clear, drift = self._laser(view, tracks)
         dyn_bad = np.zeros((n_s, k_n), dtype=bool)
         speed = np.hypot(vel[:, 0], vel[:, 1])
@@ -263,9 +323,7 @@ class DWANavigator:
         need_m = speed * view.period_s + speed**2 / (2.0 * p.accel_mps2)
         ok = ((first_s == k_n) | (free_m >= need_m - 1e-9)) & passive_ok
         if not ok.any():
-            # nothing admissible: brake as hard as the window allows (the first candidate)
-            v = vel[0]
-            return (float(v[0]), float(v[1]))
+            return -1, False, 0.0, 0.0, np.full(n_s, np.inf)
         good = np.minimum(first_s, first_d)  # rollout points before the first bad one
         # progress: the drop of the goal's distance to the last good point of the rollout,
         # or to its nearest point to the goal for a rollout that reaches the goal (one that
@@ -275,12 +333,11 @@ class DWANavigator:
         rows = np.arange(n_s)
         last = np.maximum(good - 1, 0)
         some = good > 0
-        if f0 - vmax * p.horizon_s > p.goal_tolerance_m + 0.1:
-            # no rollout can reach the goal: only the last good points' field is read
+        if far:
             kb = last
-            f_best = np.where(some, self._field_at(values, pts[rows, kb]), f0)
+            f_best = np.where(some, self._pad.field_at(values, pts[rows, kb]), f0)
         else:
-            f = np.where(ks < good[:, None], self._field_at(values, pts), np.inf)
+            f = np.where(ks < good[:, None], self._pad.field_at(values, pts), np.inf)
             k_min = f.argmin(axis=1)
             reaches = f[rows, k_min] <= p.goal_tolerance_m
             kb = np.where(reaches, k_min, last)
@@ -304,17 +361,55 @@ class DWANavigator:
             cost += p.weight_social * self._social(tracks, pts, upto)
         cost = np.where(ok, cost, np.inf)
         best = int(np.argmin(cost))
-        v = vel[best]
-        if speed[best] < 1e-3:
-            return (0.0, 0.0)  # standing: the kernel reports the robot halted
-        standing = abs(view.velocity[0]) + abs(view.velocity[1]) < 1e-9
-        if standing and ok[0] and progress[best] * scale < p.resume_progress_m:
-            # hysteresis: a waiting robot sets off again only for real progress, not to
-            # shuffle millimetres between two equally bad spots (a livelock the deadlock
-            # guard could not tell from driving); standing must be safe (candidate 0 of a
-            # standing robot is standing still)
-            return (0.0, 0.0)
-        return (float(v[0]), float(v[1]))
+        return best, bool(ok[0]), float(progress[best]), float(speed[best]), cost
+
+    def _choose_compiled(
+        self,
+        view: LocalView,
+        vel: FloatArray,
+        values: FloatArray,
+        f0: float,
+        far: bool,
+        tracks: _Tracks | None,
+    ) -> tuple[int, bool, float, float, FloatArray]:
+        """:meth:`_choose` as one compiled loop (:mod:`desmrta_builtins.dwa_compiled`)."""
+        x0x, x0y = float(view.xy[0]), float(view.xy[1])
+        clear0 = self._pad.start_clearance(x0x, x0y)
+        if tracks is None:
+            t_mean, t_cov, t_vel = self._no_tracks
+            t_xx = t_xy = t_yy = t_cov
+        else:
+            t_mean, t_vel = tracks.mean, tracks.vel
+            t_xx, t_xy, t_yy = tracks.xx, tracks.xy, tracks.yy
+        # python's math.hypot, as the numpy path's set-off test (numpy's hypot may differ)
+        v0 = math.hypot(float(view.velocity[0]), float(view.velocity[1]))
+        best, ok0, prog, speed, cost = self._compiled(
+            np.ascontiguousarray(view.xy, dtype=float),
+            np.ascontiguousarray(vel, dtype=float),
+            self._tk,
+            float(view.period_s),
+            np.ascontiguousarray(values, dtype=float),
+            self._nav_pad,
+            self._clear_pad,
+            self._free_pad,
+            clear0,
+            np.ascontiguousarray(view.humans_xy, dtype=float).reshape(-1, 2),
+            np.ascontiguousarray(view.robots_xy, dtype=float).reshape(-1, 2),
+            self._los_w,
+            np.ascontiguousarray(t_mean, dtype=float),
+            np.ascontiguousarray(t_xx, dtype=float),
+            np.ascontiguousarray(t_xy, dtype=float),
+            np.ascontiguousarray(t_yy, dtype=float),
+            np.ascontiguousarray(t_vel, dtype=float),
+            np.ascontiguousarray(view.path, dtype=float),
+            float(f0),
+            bool(far),
+            max(view.speed_mps * self.params.horizon_s, 1e-9),
+            float(view.speed_mps),
+            v0,
+            self._consts,
+        )
+        return int(best), bool(ok0), float(prog), float(speed), cost
 
     def _passive(
         self,
@@ -369,78 +464,6 @@ class DWANavigator:
         sp = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         vel *= (vcap / np.maximum(sp, vcap))[:, None]
         return vel
-
-    def _cell(self, x: float, y: float) -> tuple[int, int, bool]:
-        """The grid cell (row, col) of one point, and whether it is on the grid."""
-        res = self.grid.resolution_m
-        col = math.floor((x - self._ox) / res)
-        row = math.floor((y - self._oy) / res)
-        return row, col, 0 <= row < self._nr and 0 <= col < self._nc
-
-    def _field_point(self, values: FloatArray, x: float, y: float) -> float:
-        """:meth:`_field_at` at one point at one point, in plain floats (one a tick)."""
-        res = self.grid.resolution_m
-        u = (x - self._ox) / res - 0.5
-        w = (y - self._oy) / res - 0.5
-        c0 = min(max(math.floor(u), 0), self._nc - 2)
-        r0 = min(max(math.floor(w), 0), self._nr - 2)
-        fu = min(max(u - c0, 0.0), 1.0)
-        fw = min(max(w - r0, 0.0), 1.0)
-        v00, v01 = float(values[r0, c0]), float(values[r0, c0 + 1])
-        v10, v11 = float(values[r0 + 1, c0]), float(values[r0 + 1, c0 + 1])
-        bi = (v00 * (1 - fu) + v01 * fu) * (1 - fw) + (v10 * (1 - fu) + v11 * fu) * fw
-        if math.isfinite(bi):
-            return bi
-        row, col, inside = self._cell(x, y)
-        return float(values[row, col]) if inside else math.inf
-
-    def _off_grid(self, pts: FloatArray, x0x: float, x0y: float) -> np.ndarray:
-        """Which rollout points ``pts`` (S, K, 2) are off the inflated grid; from a cell
-        already off it (a robot pushed there), only points at least as clear as where it
-        is are fine."""
-        cell = ((pts - self._pad_origin) * self._inv_res).astype(np.intp)  # > 0: floor
-        flat = cell[..., 1] * self._ncp + cell[..., 0]
-        r0, c0, in0 = self._cell(x0x, x0y)
-        if in0 and self.grid.navigable[r0, c0]:
-            off: np.ndarray = ~self._nav_pad.take(flat, mode="clip")
-            return off
-        clear0 = self.grid.clearance_m[r0, c0] if in0 else -math.inf
-        nav = self._nav_pad.take(flat, mode="clip")
-        off = ~nav & ~(self._clear_pad.take(flat, mode="clip") >= clear0)
-        return off
-
-    def _field_at(self, values: FloatArray, pts: FloatArray) -> FloatArray:
-        """The goal's distance field at ``pts`` (..., 2), bilinear between cell centres
-        (the cell's own value next to non-navigable cells): progress must not come in
-        5 cm steps."""
-        res = self.grid.resolution_m
-        gx = (pts[..., 0] - self._ox) / res
-        gy = (pts[..., 1] - self._oy) / res
-        u = gx - 0.5
-        w = gy - 0.5
-        cb = np.minimum(np.maximum(np.floor(u).astype(np.intp), 0), self._nc - 2)
-        rb = np.minimum(np.maximum(np.floor(w).astype(np.intp), 0), self._nr - 2)
-        fu = np.minimum(np.maximum(u - cb, 0.0), 1.0)
-        fw = np.minimum(np.maximum(w - rb, 0.0), 1.0)
-        flat = rb * self._nc + cb
-        flat_values = values.ravel()
-        v00 = flat_values.take(flat)
-        v01 = flat_values.take(flat + 1)
-        v10 = flat_values.take(flat + self._nc)
-        v11 = flat_values.take(flat + (self._nc + 1))
-        # inf next to non-navigable cells makes NaN here (the caller ignores the warning)
-        bi = (v00 * (1 - fu) + v01 * fu) * (1 - fw) + (v10 * (1 - fu) + v11 * fu) * fw
-        fine = np.isfinite(bi)
-        if fine.all():
-            return bi
-        col = np.floor(gx).astype(np.intp)
-        row = np.floor(gy).astype(np.intp)
-        inside = (row >= 0) & (row < self._nr) & (col >= 0) & (col < self._nc)
-        row = np.minimum(np.maximum(row, 0), self._nr - 1)
-        col = np.minimum(np.maximum(col, 0), self._nc - 1)
-        own = np.where(inside, values[row, col], np.inf)
-        out: FloatArray = np.where(fine, bi, own)
-        return out
 
     def _tracks(self, view: LocalView) -> _Tracks | None:
         """The robot's own tracks within ``social_range_m``, predicted now and at every
@@ -557,7 +580,7 @@ class DWANavigation:
         key = (id(fmm.grid), p.horizon_s, p.laser_range_m)
         hit = self._padded.get(key)
         if hit is None or hit[0] is not fmm.grid:
-            hit = (fmm.grid, PaddedGrid.of(fmm.grid, p))
+            hit = (fmm.grid, PaddedGrid(fmm.grid, p.horizon_s, p.laser_range_m))
             self._padded[key] = hit
         return DWANavigator(fmm, nav, p, hit[1])
 
