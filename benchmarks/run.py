@@ -233,33 +233,86 @@ def bench_runs(quick: bool) -> list[dict[str, Any]]:
 def bench_navigation(quick: bool) -> dict[str, Any]:
     """W-2-12-1 under ``fmm`` (halt only, the reference) and ``fmm-dwa`` (a DWA tick per
     robot at 10 Hz), same seeds and codes, in one run: the ratio is what issue 13 gates on
-    (≤ 2×)."""
+    (≤ 2×). Each seed and code runs under both models back to back (a change of load hits
+    both alike), timed in wall and process time; the reference workload
+    (``benchmarks/reference.py``) is timed before and after, for figures that compare
+    across sessions; and the compiled tick's compile time is measured in fresh processes:
+    one run with an empty numba cache, then one with the cache it filled."""
+    import subprocess
+
+    # this script's folder is on sys.path when it runs; mypy does not search it
+    from reference import reference_s, run_once  # type: ignore[import-not-found]
+
     from desmrta.api import run_scenario
 
     path = ROOT / "worlds" / "ipol" / "w-2-12-1.toml"
     seeds = range(2 if quick else 5)
     codes = [("non-adaptive", "global"), ("arbr", "conic")]
+    models = ("fmm", "fmm-dwa")
     out: dict[str, Any] = {"scenario": str(path.relative_to(ROOT))}
-    for model in ("fmm", "fmm-dwa"):
-        over = [f'navigation.model="{model}"']
-        walls, sims = [], []
-        for strategy, perception in codes:
+
+    def ref_cpu_s() -> float:
+        run_once()
+        samples = []
+        for _ in range(7):
+            t0 = time.process_time()
+            run_once()
+            samples.append(time.process_time() - t0)
+        return statistics.median(samples)
+
+    ref_wall = [reference_s()]
+    ref_cpu = [ref_cpu_s()]
+    walls: dict[str, list[float]] = {m: [] for m in models}
+    cpus: dict[str, list[float]] = {m: [] for m in models}
+    sims: dict[str, list[float]] = {m: [] for m in models}
+    for strategy, perception in codes:
+        for model in models:  # warm-up: fields, the compiled tick (from its disk cache)
+            over = [f'navigation.model="{model}"']
             run_scenario(path, strategy=strategy, perception=perception, overrides=over)
-            for seed in seeds:
-                t0 = time.perf_counter()
+        for seed in seeds:
+            for model in models:
+                over = [f'navigation.model="{model}"']
+                t0, c0 = time.perf_counter(), time.process_time()
                 o = run_scenario(
                     path, strategy=strategy, perception=perception, seed=seed, overrides=over
                 )
-                walls.append(time.perf_counter() - t0)
-                sims.append(o.record["sim_time_s"])
+                walls[model].append(time.perf_counter() - t0)
+                cpus[model].append(time.process_time() - c0)
+                sims[model].append(o.record["sim_time_s"])
+    ref_wall.append(reference_s())
+    ref_cpu.append(ref_cpu_s())
+    out["reference_ms"] = statistics.median(ref_wall) * 1e3
+    out["reference_cpu_ms"] = statistics.median(ref_cpu) * 1e3
+    for model in models:
+        wall_ms = statistics.median(walls[model]) * 1e3
+        cpu_ms = statistics.median(cpus[model]) * 1e3
         out[model] = {
-            "wall_ms": statistics.median(walls) * 1e3,
-            "sim_s": statistics.median(sims),
-            "wall_per_sim_s_ms": 1e3 * sum(walls) / sum(sims),
+            "wall_ms": wall_ms,
+            "cpu_ms": cpu_ms,
+            "sim_s": statistics.median(sims[model]),
+            "wall_per_sim_s_ms": 1e3 * sum(walls[model]) / sum(sims[model]),
+            "wall_to_reference": wall_ms / out["reference_ms"],
+            "cpu_to_reference": cpu_ms / out["reference_cpu_ms"],
         }
     out["ratio"] = out["fmm-dwa"]["wall_ms"] / out["fmm"]["wall_ms"]
+    out["ratio_cpu"] = out["fmm-dwa"]["cpu_ms"] / out["fmm"]["cpu_ms"]
     # per simulated second: fmm-dwa's missions differ in length (detours, no halts)
     out["ratio_per_sim_s"] = out["fmm-dwa"]["wall_per_sim_s_ms"] / out["fmm"]["wall_per_sim_s_ms"]
+    # the compiled tick's compile time: a run in a fresh process with an empty numba cache
+    # against one with the cache that run filled
+    code = (
+        "from desmrta.api import run_scenario; "
+        f"run_scenario({str(path)!r}, seed=0, overrides=['navigation.model=\"fmm-dwa\"'])"
+    )
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": d}
+        fresh = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], env=env, check=True)
+            fresh.append(time.perf_counter() - t0)
+    out["compile_s"] = fresh[0] - fresh[1]
+    out["process_cached_s"] = fresh[1]
     return out
 
 
@@ -407,21 +460,30 @@ def markdown(res: dict[str, Any]) -> str:
     if nv:
         lines += [
             "",
-            f"## Navigation models ({nv['scenario']}, same seeds and codes)",
+            f"## Navigation models ({nv['scenario']}, same seeds and codes, interleaved)",
             "",
-            "| navigation | median wall [ms] | simulated [s] | wall per simulated s [ms] |",
-            "|---|---|---|---|",
+            "| navigation | median wall [ms] | median process [ms] | simulated [s] | "
+            "wall per simulated s [ms] | wall / reference | process / reference |",
+            "|---|---|---|---|---|---|---|",
         ]
         for model in ("fmm", "fmm-dwa"):
             row = nv[model]
             lines.append(
-                f"| {model} | {row['wall_ms']:.0f} | {row['sim_s']:.1f} | "
-                f"{row['wall_per_sim_s_ms']:.1f} |"
+                f"| {model} | {row['wall_ms']:.0f} | {row['cpu_ms']:.0f} | {row['sim_s']:.1f} | "
+                f"{row['wall_per_sim_s_ms']:.1f} | {row['wall_to_reference']:.2f} | "
+                f"{row['cpu_to_reference']:.2f} |"
             )
         lines += [
             "",
             f"fmm-dwa against fmm measured in this run: {nv['ratio']:.2f}× the median wall "
-            f"time, {nv['ratio_per_sim_s']:.2f}× per simulated second (issue 13's bound: 2×).",
+            f"time, {nv['ratio_cpu']:.2f}× the median process time, "
+            f"{nv['ratio_per_sim_s']:.2f}× per simulated second (issue 13's bound: 2×). "
+            f"Reference workload (`benchmarks/reference.py`) in the same run: "
+            f"{nv['reference_ms']:.0f} ms wall, {nv['reference_cpu_ms']:.0f} ms process. "
+            f"The compiled tick's compile time (a fresh process with an empty numba cache, "
+            f"against one with the cache it filled): {nv['compile_s']:.1f} s, once per "
+            f"machine; a process that loads it from the cache ran W-2-12-1 in "
+            f"{nv['process_cached_s']:.1f} s wall, imports included.",
         ]
     lines += [
         "",
