@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
+from desmrta_builtins.dwa import DWAParams
 
 from desmrta import LocalView, NavigationSpec, default_registries
 from desmrta.api import prepare, run_scenario
@@ -327,3 +328,44 @@ def test_dwa_robot_stopped_off_the_inflated_grid_sets_off() -> None:
         v = np.array(dwa.command(view))
         xy = xy + 0.1 * v
     assert dwa.distance("task1", (float(xy[0]), float(xy[1]))) < d0 - 0.3
+
+
+def _untracked_walker(scan_velocity: bool, dt_s: float) -> tuple[Any, LocalView, LocalView]:
+    """Two ticks ``dt_s`` apart of a robot driving east at 0.5 m/s along the IPOL main
+    corridor, and a person its tracker does not know (out of the camera) walking at it at
+    1 m/s, 1.4 m ahead at the second tick: the lasers see her, nothing tracks her."""
+    scenario, _ = prepare(IPOL / "s-blocked.toml")
+    params = DWAParams(scan_velocity=scan_velocity)
+    dwa = (
+        default_registries()
+        .navigation.get("fmm-dwa")
+        .build(params, scenario.world, {"end": (37.0, 7.5)}, NavigationSpec())
+    )
+    tracker = make_tracker(TrackingSpec())
+    views = []
+    for now, gap in ((1.0 - dt_s, 1.4 + dt_s * 1.5), (1.0, 1.4)):
+        xy = np.array([20.0 + 0.5 * (now - 1.0), 7.5])
+        path = dwa.path("end", (float(xy[0]), float(xy[1])))
+        person = np.array([[xy[0] + gap, 7.5]])
+        vel = np.array([0.5, 0.0])
+        none = np.zeros((0, 2))
+        views.append(LocalView(now, "r", xy, vel, 0.5, "end", path, person, none, tracker, 0.1))
+    return dwa, views[0], views[1]
+
+
+def test_scan_velocity_predicts_an_untracked_walker_from_the_previous_scan() -> None:
+    """With ``scan_velocity`` a return no track explains moves at its velocity between
+    two scans one period apart (so the robot brakes for her); without it, or from a scan
+    older than 1.5 periods, it stands (and the robot drives on)."""
+    for scan, dt_s, moves in ((True, 0.1, True), (False, 0.1, False), (True, 0.3, False)):
+        dwa, first, second = _untracked_walker(scan, dt_s)
+        dwa.command(first)
+        after_first = dict(dwa._scans)
+        _, _, drift = dwa._laser(second, None)
+        dwa._scans = after_first  # the command below sees the same previous scan
+        if moves:
+            np.testing.assert_allclose(drift, [[-1.0, 0.0]], atol=1e-9)
+        else:
+            assert not drift.any()
+        vx_cmd, vy_cmd = dwa.command(second)
+        assert (math.hypot(vx_cmd, vy_cmd) < 0.45) == moves, (scan, dt_s, vx_cmd)

@@ -117,6 +117,11 @@ class DWAParams(FMMParams):
         0.5, gt=0.0, doc="laser returns closer than clearance + this add nearness cost"
     )
     weight_speed: float = spec_field(0.1, ge=0.0, doc="score of speed")
+    scan_velocity: bool = spec_field(
+        False,
+        doc="a return no track explains takes its velocity from the previous laser scan "
+        "(the nearest previous return within track_gate_m); numpy path only",
+    )
     backend: Literal["numpy", "numba"] = spec_field(
         "numba",
         doc="numba: the rollouts and scoring as one compiled loop (dwa_compiled), the same "
@@ -163,7 +168,10 @@ class DWANavigator:
         self._clear_pad = pad.clearance_m
         self._free_pad = pad.free
         self._compiled: Any = None
-        if params.backend == "numba" and len(self._tk) <= MAX_COMPILED_POINTS:
+        #: each robot's previous laser scan: (time, returns)
+        self._scans: dict[str, tuple[float, FloatArray]] = {}
+        compiled = params.backend == "numba" and not params.scan_velocity
+        if compiled and len(self._tk) <= MAX_COMPILED_POINTS:
             from desmrta_builtins import dwa_compiled
 
             self._compiled = dwa_compiled.kernel()
@@ -498,6 +506,8 @@ class DWANavigator:
         keep = np.einsum("ij,ij->i", d, d) <= p.laser_range_m**2  # NaN (absent): False
         idx = np.flatnonzero(keep)
         if not len(idx):
+            if p.scan_velocity:
+                self._scans[view.robot_id] = (view.now, xy[:0])
             return xy[:0], np.zeros(0), np.zeros((0, 2))
         # line of sight on the grid's free cells: the lasers do not see through walls
         ray = (view.xy - self._pad_origin) + self._los_w[None, :, None] * d[idx, None, :]
@@ -511,14 +521,38 @@ class DWANavigator:
         )
         obs = xy[idx]
         drift = np.zeros((len(idx), 2))
+        matched = np.zeros(len(idx), dtype=bool)
         if tracks is not None and person.any():
-            drift[person] = self._match(obs[person], tracks)
+            drift[person], matched[person] = self._match(obs[person], tracks)
+        if p.scan_velocity:
+            scanned = self._scan_velocity(view, obs)
+            use = ~matched & np.isfinite(scanned[:, 0])
+            drift[use] = scanned[use]
         return obs, clear, drift
 
-    def _match(self, returns: FloatArray, tracks: _Tracks) -> FloatArray:
+    def _scan_velocity(self, view: LocalView, obs: FloatArray) -> FloatArray:
+        """The velocity (M, 2) of each return from the robot's previous scan, one control
+        period ago: the nearest previous return within ``track_gate_m`` (the lasers give
+        points, not identities), NaN for none or a scan older than 1.5 periods."""
+        prev = self._scans.get(view.robot_id)
+        self._scans[view.robot_id] = (view.now, obs)
+        out = np.full((len(obs), 2), np.nan)
+        if prev is None or not len(prev[1]) or not len(obs):
+            return out
+        dt = view.now - prev[0]
+        if not 0.0 < dt <= 1.5 * view.period_s:
+            return out
+        rel = obs[:, None, :] - prev[1][None, :, :]  # (M, M_prev, 2)
+        dist = np.einsum("mni,mni->mn", rel, rel)
+        j = dist.argmin(axis=1)
+        hit = dist[np.arange(len(obs)), j] <= self.params.track_gate_m**2
+        out[hit] = rel[hit, j[hit]] / dt
+        return out
+
+    def _match(self, returns: FloatArray, tracks: _Tracks) -> tuple[FloatArray, np.ndarray]:
         """The velocity (M, 2) of the track each return matches: its nearest track now,
         within the gate; of two returns nearest to one track, the nearer takes it; zero
-        for no match."""
+        for no match. Also which returns (M,) matched a track."""
         now = tracks.mean[:, 0]
         dx = returns[:, None, 0] - now[None, :, 0]
         dy = returns[:, None, 1] - now[None, :, 1]
@@ -527,14 +561,16 @@ class DWANavigator:
         dj = dist[np.arange(len(returns)), j]
         hit = dj <= self.params.track_gate_m**2
         out = np.zeros((len(returns), 2))
+        taken = np.zeros(len(returns), dtype=bool)
         if not hit.any():
-            return out
+            return out, taken
         i = np.flatnonzero(hit)
         if np.bincount(j[i]).max() > 1:
             i = i[np.argsort(dj[i], kind="stable")]
             i = i[np.unique(j[i], return_index=True)[1]]
         out[i] = tracks.vel[j[i]]
-        return out
+        taken[i] = True
+        return out, taken
 
     def _off_path(self, p_end: FloatArray, path: FloatArray) -> FloatArray:
         """Distance (S,) from each rollout's end to the nearest of the path's next points."""
