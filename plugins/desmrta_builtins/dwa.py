@@ -119,8 +119,8 @@ class DWAParams(FMMParams):
     weight_speed: float = spec_field(0.1, ge=0.0, doc="score of speed")
     scan_velocity: bool = spec_field(
         False,
-        doc="a return no track explains takes its velocity from the previous laser scan "
-        "(the nearest previous return within track_gate_m); numpy path only",
+        doc="a return no track predicts walking takes its velocity from the previous laser "
+        "scan (the nearest previous return within track_gate_m); numpy path only",
     )
     backend: Literal["numpy", "numba"] = spec_field(
         "numba",
@@ -521,12 +521,14 @@ class DWANavigator:
         )
         obs = xy[idx]
         drift = np.zeros((len(idx), 2))
-        matched = np.zeros(len(idx), dtype=bool)
         if tracks is not None and person.any():
-            drift[person], matched[person] = self._match(obs[person], tracks)
+            drift[person] = self._match(obs[person], tracks)
         if p.scan_velocity:
+            # a return no track predicts walking (none matches it, or its track's motion
+            # test finds it standing: a track lost for a while, or just started) takes the
+            # velocity the lasers measure
             scanned = self._scan_velocity(view, obs)
-            use = ~matched & np.isfinite(scanned[:, 0])
+            use = ~drift.any(axis=1) & np.isfinite(scanned[:, 0])
             drift[use] = scanned[use]
         return obs, clear, drift
 
@@ -549,10 +551,10 @@ class DWANavigator:
         out[hit] = rel[hit, j[hit]] / dt
         return out
 
-    def _match(self, returns: FloatArray, tracks: _Tracks) -> tuple[FloatArray, np.ndarray]:
+    def _match(self, returns: FloatArray, tracks: _Tracks) -> FloatArray:
         """The velocity (M, 2) of the track each return matches: its nearest track now,
         within the gate; of two returns nearest to one track, the nearer takes it; zero
-        for no match. Also which returns (M,) matched a track."""
+        for no match."""
         now = tracks.mean[:, 0]
         dx = returns[:, None, 0] - now[None, :, 0]
         dy = returns[:, None, 1] - now[None, :, 1]
@@ -561,16 +563,14 @@ class DWANavigator:
         dj = dist[np.arange(len(returns)), j]
         hit = dj <= self.params.track_gate_m**2
         out = np.zeros((len(returns), 2))
-        taken = np.zeros(len(returns), dtype=bool)
         if not hit.any():
-            return out, taken
+            return out
         i = np.flatnonzero(hit)
         if np.bincount(j[i]).max() > 1:
             i = i[np.argsort(dj[i], kind="stable")]
             i = i[np.unique(j[i], return_index=True)[1]]
         out[i] = tracks.vel[j[i]]
-        taken[i] = True
-        return out, taken
+        return out
 
     def _off_path(self, p_end: FloatArray, path: FloatArray) -> FloatArray:
         """Distance (S,) from each rollout's end to the nearest of the path's next points."""
