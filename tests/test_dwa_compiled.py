@@ -37,43 +37,63 @@ class _Both:
         self.differ: list[tuple[Any, ...]] = []
 
     def __call__(self, nav: dwa.DWANavigator, view: Any, *args: Any) -> tuple[Any, ...]:
+        # each path stores the tick's laser scan (scan_velocity): each starts from the
+        # scans before the tick, and the scans they leave must agree too
+        before = dict(nav._scans)
         with np.errstate(invalid="ignore"):
             ref = nav._choose(view, *args)
+        after, nav._scans = nav._scans, dict(before)
         got = self.compiled(nav, view, *args)
         self.ticks += 1
-        if not _same(got, ref):
+        if not (_same(got, ref) and _same_scans(nav._scans, after)):
             self.differ.append((view.now, view.robot_id, got, ref))
         crowd = np.isfinite(view.humans_xy).all(axis=1).sum()
         if self.python_every and crowd and self.ticks % self.python_every == 0:
-            kernel, nav._compiled = nav._compiled, dwa_compiled.tick
+            kernel, nav._compiled, nav._scans = nav._compiled, dwa_compiled.tick, dict(before)
             try:
                 python = self.compiled(nav, view, *args)
             finally:
                 nav._compiled = kernel
             self.python_ticks += 1
-            if not _same(python, ref):
+            if not (_same(python, ref) and _same_scans(nav._scans, after)):
                 self.differ.append(("python", view.now, view.robot_id, python, ref))
+        nav._scans = after
         return ref
 
 
+def _same_scans(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    return a.keys() == b.keys() and all(
+        a[k][0] == b[k][0] and np.asarray(a[k][1]).tobytes() == np.asarray(b[k][1]).tobytes()
+        for k in a
+    )
+
+
 @pytest.mark.parametrize(
-    ("scenario", "strategy", "perception", "seed"),
+    ("scenario", "strategy", "perception", "seed", "scan"),
     [
-        ("w-2-12-1.toml", "non-adaptive", "conic", 0),
-        ("w-2-12-1.toml", "arbr", "global", 3),
-        ("a-3-1-5.toml", "non-adaptive", "global", 1),
-        ("s-2-1-1.toml", "arbr", "conic", 2),
+        ("w-2-12-1.toml", "non-adaptive", "conic", 0, False),
+        ("w-2-12-1.toml", "arbr", "global", 3, False),
+        ("a-3-1-5.toml", "non-adaptive", "global", 1, False),
+        ("s-2-1-1.toml", "arbr", "conic", 2, False),
+        ("w-2-12-1.toml", "non-adaptive", "conic", 2, True),
+        ("a-3-1-5.toml", "arbr", "conic", 0, True),
     ],
 )
 def test_compiled_tick_chooses_what_numpy_chooses_on_every_tick(
-    monkeypatch: pytest.MonkeyPatch, scenario: str, strategy: str, perception: str, seed: int
+    monkeypatch: pytest.MonkeyPatch,
+    scenario: str,
+    strategy: str,
+    perception: str,
+    seed: int,
+    scan: bool,
 ) -> None:
     both = _Both(python_every=97)
     monkeypatch.setattr(
         dwa.DWANavigator, "_choose_compiled", lambda nav, view, *a: both(nav, view, *a)
     )
+    over = [*DWA, f"params.fmm-dwa.scan_velocity={str(scan).lower()}"]
     run_scenario(
-        IPOL / scenario, strategy=strategy, perception=perception, seed=seed, overrides=DWA
+        IPOL / scenario, strategy=strategy, perception=perception, seed=seed, overrides=over
     )
     assert both.ticks > 200
     assert both.python_ticks >= 2
@@ -81,15 +101,19 @@ def test_compiled_tick_chooses_what_numpy_chooses_on_every_tick(
 
 
 @pytest.mark.parametrize(
-    ("scenario", "strategy", "perception", "seed"),
-    [("w-2-12-1.toml", "arbr", "conic", 1), ("a-3-1-5.toml", "arbr", "conic", 0)],
+    ("scenario", "strategy", "perception", "seed", "extra"),
+    [
+        ("w-2-12-1.toml", "arbr", "conic", 1, []),
+        ("a-3-1-5.toml", "arbr", "conic", 0, []),
+        ("a-3-1-5.toml", "non-adaptive", "conic", 2, ["params.fmm-dwa.scan_velocity=true"]),
+    ],
 )
 def test_runs_are_the_same_under_either_backend(
-    scenario: str, strategy: str, perception: str, seed: int
+    scenario: str, strategy: str, perception: str, seed: int, extra: list[str]
 ) -> None:
     kw: dict[str, Any] = dict(strategy=strategy, perception=perception, seed=seed, tracks=True)
-    a = run_scenario(IPOL / scenario, overrides=NUMPY, **kw)
-    b = run_scenario(IPOL / scenario, overrides=DWA, **kw)
+    a = run_scenario(IPOL / scenario, overrides=[*NUMPY, *extra], **kw)
+    b = run_scenario(IPOL / scenario, overrides=[*DWA, *extra], **kw)
     assert json.dumps(a.record, sort_keys=True) == json.dumps(b.record, sort_keys=True)
     assert json.dumps(a.trace, sort_keys=True) == json.dumps(b.trace, sort_keys=True)
 

@@ -120,7 +120,7 @@ class DWAParams(FMMParams):
     scan_velocity: bool = spec_field(
         False,
         doc="a return no track predicts walking takes its velocity from the previous laser "
-        "scan (the nearest previous return within track_gate_m); numpy path only",
+        "scan (the nearest previous return within track_gate_m)",
     )
     backend: Literal["numpy", "numba"] = spec_field(
         "numba",
@@ -170,8 +170,7 @@ class DWANavigator:
         self._compiled: Any = None
         #: each robot's previous laser scan: (time, returns)
         self._scans: dict[str, tuple[float, FloatArray]] = {}
-        compiled = params.backend == "numba" and not params.scan_velocity
-        if compiled and len(self._tk) <= MAX_COMPILED_POINTS:
+        if params.backend == "numba" and len(self._tk) <= MAX_COMPILED_POINTS:
             from desmrta_builtins import dwa_compiled
 
             self._compiled = dwa_compiled.kernel()
@@ -200,6 +199,7 @@ class DWANavigator:
                 obstacle_ramp_m=params.obstacle_ramp_m,
                 weight_social=params.weight_social,
                 social_s2=params.social_sigma_m**2,
+                scan_velocity=params.scan_velocity,
             )
 
     # -- the global part: fmm's own -------------------------------------------------------
@@ -391,7 +391,11 @@ class DWANavigator:
             t_xx, t_xy, t_yy = tracks.xx, tracks.xy, tracks.yy
         # python's math.hypot, as the numpy path's set-off test (numpy's hypot may differ)
         v0 = math.hypot(float(view.velocity[0]), float(view.velocity[1]))
-        best, ok0, prog, speed, cost = self._compiled(
+        scan, scan_dt = self._no_tracks[2], 0.0
+        prev = self._scans.get(view.robot_id)
+        if prev is not None and 0.0 < view.now - prev[0] <= 1.5 * view.period_s:
+            scan, scan_dt = prev[1], view.now - prev[0]
+        best, ok0, prog, speed, cost, obs = self._compiled(
             np.ascontiguousarray(view.xy, dtype=float),
             np.ascontiguousarray(vel, dtype=float),
             self._tk,
@@ -415,8 +419,12 @@ class DWANavigator:
             max(view.speed_mps * self.params.horizon_s, 1e-9),
             float(view.speed_mps),
             v0,
+            np.ascontiguousarray(scan, dtype=float),
+            scan_dt,
             self._consts,
         )
+        if self.params.scan_velocity:
+            self._scans[view.robot_id] = (view.now, obs)
         return int(best), bool(ok0), float(prog), float(speed), cost
 
     def _passive(

@@ -61,6 +61,7 @@ class Consts(NamedTuple):
     obstacle_ramp_m: float
     weight_social: float
     social_s2: float  # σ_s² [m²]
+    scan_velocity: bool
 
 
 def kernel() -> Any:
@@ -232,16 +233,19 @@ def tick(
     scale: float,
     vmax: float,
     v0: float,
+    scan: FloatArray,
+    scan_dt_s: float,
     c: Consts,
-) -> tuple[int, bool, float, float, FloatArray]:  # pragma: no cover - compiled; tested
+) -> tuple[int, bool, float, float, FloatArray, FloatArray]:  # pragma: no cover - compiled
     """One tick's choice among the candidate velocities ``vel`` (S, 2) from ``x0``.
 
     ``navigable``, ``clearance`` and ``free`` are the padded masks; ``clear0`` the
     robot's clearance when it is off the inflated grid (NaN when on it); the tracks are
     the robot's within range, now and at the rollout times ``tk`` (K,), with the velocity
-    each keeps. Returns the best candidate (-1: none admissible), whether candidate 0 is
-    admissible, the best one's progress and its speed, and every candidate's cost (S,)
-    (inf: not admissible).
+    each keeps; ``scan`` the robot's previous laser scan, ``scan_dt_s`` before (empty:
+    none to use). Returns the best candidate (-1: none admissible), whether candidate 0
+    is admissible, the best one's progress and its speed, every candidate's cost (S,)
+    (inf: not admissible), and this tick's laser returns (the next tick's scan).
     """
     n_s, k_n = vel.shape[0], tk.shape[0]
     a = c.accel_mps2
@@ -262,6 +266,8 @@ def tick(
                 break
     obs, clear, person = _returns(x0, humans, robots, free, los_w, c)
     drift = _drift(obs, person, t_mean, t_vel, c)
+    if c.scan_velocity:
+        _scan_drift(obs, scan, scan_dt_s, c.gate2, drift)
     m_n = obs.shape[0]
     walking = np.empty(m_n, dtype=np.bool_)
     need = np.empty(m_n)
@@ -298,7 +304,7 @@ def tick(
         ok[s] = (first_s[s] == k_n or free_m >= need_m - 1e-9) and passive_ok[s]
     cost = np.full(n_s, np.inf)
     if not ok.any():
-        return -1, False, 0.0, 0.0, cost
+        return -1, False, 0.0, 0.0, cost, obs
     progress = np.empty(n_s)
     social = np.zeros(n_s)
     per_k = np.empty(k_n)
@@ -363,7 +369,27 @@ def tick(
             break
         if cost[s] < cost[best]:
             best = s
-    return best, ok[0], progress[best], speed[best], cost
+    return best, ok[0], progress[best], speed[best], cost, obs
+
+
+@register_jitable
+def _scan_drift(
+    obs: FloatArray, scan: FloatArray, dt_s: float, gate2: float, drift: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """A return no track predicts walking takes its velocity from the previous scan: its
+    nearest previous return within the gate (``DWANavigator._scan_velocity``)."""
+    for m in range(obs.shape[0]):
+        if drift[m, 0] != 0 or drift[m, 1] != 0 or scan.shape[0] == 0:
+            continue
+        best, d_best = 0, np.inf
+        for j in range(scan.shape[0]):
+            rx, ry = obs[m, 0] - scan[j, 0], obs[m, 1] - scan[j, 1]
+            d = rx * rx + ry * ry
+            if d < d_best or j == 0:
+                best, d_best = j, d
+        if d_best <= gate2:
+            drift[m, 0] = (obs[m, 0] - scan[best, 0]) / dt_s
+            drift[m, 1] = (obs[m, 1] - scan[best, 1]) / dt_s
 
 
 @register_jitable
