@@ -14,7 +14,7 @@ machine without AVX-512 (numpy has its own ``exp`` there), so the chosen velocit
 numpy path's to the last bit on such a machine (tested: commands and whole runs), and
 equal to rounding elsewhere. numpy stays the reference (``backend = "numpy"``).
 
-numba compiles the loop on first use (a few seconds) and caches the machine code on disk
+numba compiles the loop on first use (6–9 s here) and caches the machine code on disk
 (``NUMBA_CACHE_DIR``, else next to this file or in the user's cache folder), so a study's
 workers compile it once per machine.
 """
