@@ -44,6 +44,8 @@ TASKS = 64
 KNOWN = 16  # deliveries known at the start; the rest are called in
 CALL_IN_S = (30.0, 480.0)
 TIME_LIMIT_S = 600.0
+#: invariants.wall_limit_s: a 32-robot, 200-person run computes for about 15 min
+WALL_LIMIT_S = 7200.0
 #: people who walk once end near one of these: places no delivery needs to pass
 QUIET = ["entrance", "lift_w", "lift_e", "c_corr_nw", "c_corr_ne"]
 DOCKS = ["dock1", "dock2", "dock3", "dock4"]
@@ -233,6 +235,11 @@ def render(drawn: dict[str, list], name: str, robots: int, people: int, world: s
         "[tracking]",
         'fuse_shared = "per_tick"',
         "",
+        "# the wall-clock guard well above a long fleet run's computing time (the default",
+        "# 300 s stopped a 32-robot run at 175 of its 600 simulated seconds)",
+        "[invariants]",
+        f"wall_limit_s = {WALL_LIMIT_S}",
+        "",
     ]
     for block in drawn["robots"][:robots] + drawn["tasks"] + drawn["humans"][:people]:
         out += block
@@ -282,9 +289,13 @@ def write_checked(path: Path, text: str, label: str, check_in: Path | None = Non
 
 
 def main(argv: list[str]) -> int:
-    check_files = "--no-check" not in argv
-    argv = [a for a in argv if a != "--no-check"]
-    out = Path(argv[0]) if argv else HERE
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", nargs="?", type=Path, default=HERE, help="where to write")
+    ap.add_argument("--no-check", action="store_true", help="write without loading")
+    args = ap.parse_args(argv)
+    check_files, out = not args.no_check, args.out
     drawn = draw(np.random.default_rng(SEED))
     failed = 0
     for rel, (name, robots, people) in files().items():
