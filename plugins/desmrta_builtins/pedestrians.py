@@ -58,9 +58,13 @@ XY = tuple[float, float]
 
 #: the last waypoint of a walk (where the person then stands) is reached this close
 STAND_ARRIVE_M = 0.05
-#: the walkable area is the free space opened by this much, then simplified to this [m]
+#: the walkable area is the free space opened by the body radius (by OPENING_M at least),
+#: without holes smaller than SMALL_HOLE_M2 [m²], simplified to SIMPLIFY_M (see _walkable)
 OPENING_M = 0.01
-SIMPLIFY_M = 0.02
+SMALL_HOLE_M2 = 0.01
+SIMPLIFY_M = 0.05
+#: walkable areas a process keeps (the oldest goes first)
+WALKABLES_KEPT = 8
 #: a stand-in farther than this from where it was sent is put there [m]
 REPLACE_M = 0.01
 #: the radius a stand-in is added with before it gets its body's
@@ -197,6 +201,8 @@ class JuPedSimCrowd:
                     field=f"{h.field_path}.route[0]",
                 )
             )
+        self._xy = self._read_positions()
+        self._grid: list[tuple[XY, float]] = []
         self._target: dict[int, XY | None] = {}
         self._speed: dict[int, float] = {}
 
@@ -257,6 +263,9 @@ class JuPedSimCrowd:
             ) from None
 
     def positions(self) -> FloatArray:
+        return self._xy.copy()
+
+    def _read_positions(self) -> FloatArray:
         return np.array([self.sim.agent(i).position for i in self._people]).reshape(-1, 2)
 
     def imposed_positions(self) -> FloatArray:
@@ -283,7 +292,14 @@ class JuPedSimCrowd:
             if d > 1e-9:
                 agent.target = (float(x), float(y))
             agent.model.desired_speed = speed if d > 1e-9 else 0.0
-        out = self.positions()
+        out = self._xy
+        # the neighbour grid JuPedSim builds at the start of this step (see _occupied)
+        self._grid = [((float(p[0]), float(p[1])), self.params.radius_m) for p in out]
+        self._grid += [
+            (self.sim.agent(aid).position, self._radius[k])
+            for k, aid in enumerate(self._imposed)
+            if aid is not None
+        ]
         for k, (aid, walk) in enumerate(zip(self._people, self._walks, strict=True)):
             target, speed = walk.command(self._t, (out[k, 0], out[k, 1]), self.params.arrive_m)
             if target != self._target.get(aid) or speed != self._speed.get(aid):
@@ -294,38 +310,53 @@ class JuPedSimCrowd:
                 self._target[aid], self._speed[aid] = target, speed
         self.sim.iterate()
         self._t += dt
+        self._xy = self._read_positions()
         self._replace_lagging()
-        return self.positions()
+        return self._xy.copy()
 
     def _replace_lagging(self) -> None:
         """Put a stand-in its model held back (two robots' stand-ins touching stop each
-        other) where it was sent: a new agent, added while both old and new are shrunk to
-        a point (JuPedSim refuses an agent that touches another), then given the body's
-        radius; the old one goes at the start of the next step, before any interaction."""
+        other for good) where it was sent: a new agent, added as a point (JuPedSim refuses
+        an agent that touches another), then given the body's radius; the old one goes at
+        the start of the next step, before any interaction."""
         for k, aid in enumerate(self._imposed):
             if aid is None:
                 continue
-            agent = self.sim.agent(aid)
             x, y = self._sent[k]
-            px, py = agent.position
-            if math.hypot(x - px, y - py) <= REPLACE_M:
+            px, py = self.sim.agent(aid).position
+            if math.hypot(x - px, y - py) <= REPLACE_M or self._occupied(x, y):
                 continue
-            agent.model.radius = POINT_M
             try:
                 new = int(self.sim.add_agent(self._agent_parameters((x, y), POINT_M, True)))
             except RuntimeError:
-                agent.model.radius = self._radius[k]  # a person is on the spot: next step
-                continue
+                continue  # off the walkable area: next step
             self.sim.agent(new).model.radius = self._radius[k]
+            self._grid.append(((float(x), float(y)), POINT_M))
             self.sim.mark_agent_for_removal(aid)
             self._imposed[k] = new
             self.replaced += 1
+
+    def _occupied(self, x: float, y: float) -> bool:
+        """JuPedSim would refuse a stand-in at ``(x, y)``, even as a point.
+
+        It tests a new agent against its neighbour grid, which holds every agent as it was
+        at the start of the last step (the stand-in to replace too, full size), so a
+        stand-in is put back only once its robot is a body's radius away from it. Tested
+        here because a refused ``add_agent`` costs what an accepted one does (a millisecond
+        on a large map), and a stand-in held back would be tried every step.
+        """
+        return any(math.hypot(x - ox, y - oy) <= r + POINT_M for (ox, oy), r in self._grid)
 
 
 class JuPedSimHumans:
     """Reactive people walking their scripted routes under a JuPedSim model."""
 
     Params = JuPedSimParams
+
+    def __init__(self) -> None:
+        # walkable areas by world, body radius and starts: a study runs one scenario many
+        # times, and the opening of a large map takes most of a second
+        self._walkables: dict[tuple[str, float, tuple[XY, ...]], Any] = {}
 
     def trajectories(self, humans: Sequence[ResolvedHuman], ctx: HumanContext) -> list[Trajectory]:
         """The plan: each walk as it would be with nobody in the way (the scripted twin)."""
@@ -344,31 +375,79 @@ class JuPedSimHumans:
             speed = draw(h.spec.speed_mps, rng)
             people.append((h, _Walk(h, delay, speed, ctx.time_limit_s)))
         seed = int(ctx.rng.integers(0, 2**63))
-        walkable = _walkable(ctx.world.free, humans, ctx)
-        return JuPedSimCrowd(params, walkable, people, imposed, ctx.scenario_file, seed)
+        return JuPedSimCrowd(
+            params, self._walkable(params, humans, ctx), people, imposed, ctx.scenario_file, seed
+        )
+
+    def _walkable(
+        self, params: JuPedSimParams, humans: Sequence[ResolvedHuman], ctx: HumanContext
+    ) -> Any:
+        starts = tuple((float(h.route_xy[0][0]), float(h.route_xy[0][1])) for h in humans)
+        key = (ctx.world.content_hash, params.radius_m, starts)
+        if not ctx.world.content_hash or key not in self._walkables:
+            area = _walkable(ctx.world.free, params.radius_m, humans, ctx)
+            if not ctx.world.content_hash:
+                return area
+            if len(self._walkables) >= WALKABLES_KEPT:
+                del self._walkables[next(iter(self._walkables))]
+            self._walkables[key] = area
+        return self._walkables[key]
 
 
-def _walkable(free: Any, humans: Sequence[ResolvedHuman], ctx: HumanContext) -> Any:
-    """The connected part of the free space the people walk in (JuPedSim walks one).
+def _walkable(
+    free: Any, radius_m: float, humans: Sequence[ResolvedHuman], ctx: HumanContext
+) -> Any:
+    """Where the people's bodies can be: the connected part of the free space they walk in
+    (JuPedSim walks one), opened by the body radius, simplified.
+
+    JuPedSim's cost grows with the walls near each person (every step, each person tests
+    every wall within 4 m of its 4 m grid cell, once for itself and once per neighbour) and
+    with the holes (its geometry build triangulates them), and a map polygonised from a
+    raster has a staircase of 5 cm steps along every wall and specks of a few pixels. The
+    opening (erode, then dilate, by ``radius_m``) loses no place a body fits: it fills the
+    notches and gaps narrower than a body, the staircases' inner corners with them, and
+    merges obstacles closer than a body's width (it also separates holes that touch at a
+    point, on which JuPedSim 1.4.2's geometry builder segfaults). Then holes smaller than
+    ``SMALL_HOLE_M2`` (four cells of a 0.05 m map: specks) go, and the simplification moves
+    walls by at most ``SIMPLIFY_M`` (one cell).
 
     Raises:
-        SpecError: a person starts in another part (the people of a run share one area).
+        SpecError: a person starts in another part (the people of a run share one area), or
+            closer to a wall than a body's radius.
     """
-    # JuPedSim's geometry builder crashes (a segfault, in 1.4.2) on holes that touch at a
-    # point, as a polygonised occupancy map has; an opening by 1 cm separates them, and the
-    # simplification keeps its triangulation small (walls move by at most 2 cm)
-    opened = free.buffer(-OPENING_M, quad_segs=2).buffer(OPENING_M, quad_segs=2)
-    parts = list(getattr(opened.simplify(SIMPLIFY_M), "geoms", [opened.simplify(SIMPLIFY_M)]))
-    if len(parts) == 1:
-        return parts[0]
     starts = [shapely.Point(h.route_xy[0]) for h in humans]
+    part = _part_of(
+        free, starts, humans, ctx, "in the part of the free space where the other people walk"
+    )
+    opening = max(radius_m, OPENING_M)
+    opened = _part_of(
+        part.buffer(-opening, quad_segs=2).buffer(opening, quad_segs=2),
+        starts,
+        humans,
+        ctx,
+        f"where a body of radius {radius_m:g} m fits, clear of walls (and in the part of "
+        "the free space where the other people walk)",
+    )
+    holes = [r for r in opened.interiors if shapely.Polygon(r).area >= SMALL_HOLE_M2]
+    return shapely.Polygon(opened.exterior, holes).simplify(SIMPLIFY_M)
+
+
+def _part_of(
+    area: Any,
+    starts: Sequence[Any],
+    humans: Sequence[ResolvedHuman],
+    ctx: HumanContext,
+    where: str,
+) -> Any:
+    """The polygon of ``area`` where most people start; every one must start there."""
+    parts = list(getattr(area, "geoms", [area]))
     part = max(parts, key=lambda g: sum(g.covers(p) for p in starts))
     for h, p in zip(humans, starts, strict=True):
         if not part.covers(p):
             raise SpecError(
                 file=ctx.scenario_file,
                 field=f"{h.field_path}.route[0]",
-                expected="a start in the part of the free space where the other people walk",
+                expected=f"a start {where}",
                 found=list(h.route_xy[0]),
                 hint="JuPedSim walks one connected area",
             )
