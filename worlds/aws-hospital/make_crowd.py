@@ -5,7 +5,9 @@ people walking under JuPedSim (``motion = "jupedsim"``): the pair that measures 
 people who give way change the metrics. Everything is drawn here, once, from a fixed
 seed, and written out (as ``make_fleet.py`` does, whose helpers it uses):
 
-- **robots**: four, at the docks of the service corridor;
+- **robots**: four, at the docks of the service corridor, halting while a person is within
+  0.6 m ahead (the default 0.5 m is less than a robot's and a person's radii together, so
+  a robot would halt inside a body: see ``docs/model.md``, jupedsim);
 - **tasks**: 12, 6 known at the start and 6 called in over the first 3 minutes, in the
   rooms (``task`` spots but the lifts and the entrance) taken in turn, each up to 1.5 m
   from the room's spot and 0.5 m from every other delivery;
@@ -46,6 +48,11 @@ TASKS = 12
 KNOWN = 6
 CALL_IN_S = (20.0, 180.0)
 TIME_LIMIT_S = 400.0
+#: the halt rule's reach: above a robot's and a person's radii together (0.325 + 0.25 m), or
+#: a robot halts inside a body and a person who gives way waits for it for good
+SAFETY_RADIUS_M = 0.6
+#: JuPedSim's step: twice the default's, for speed (a first-order model, stable at 0.1 s)
+JUPEDSIM_DT_S = 0.1
 
 
 def scenario(rng: np.random.Generator, reactive: bool) -> str:
@@ -99,8 +106,18 @@ def scenario(rng: np.random.Generator, reactive: bool) -> str:
         f"time_limit_s = {TIME_LIMIT_S}",
         "",
     ]
+    out += [
+        "[navigation]",
+        f"safety_radius_m = {SAFETY_RADIUS_M}  # halt before a robot touches a body (0.575 m)",
+        "",
+    ]
     if reactive:
-        out += ["[params.jupedsim]", 'model = "collision-free-speed"', ""]
+        out += [
+            "[params.jupedsim]",
+            'model = "collision-free-speed"',
+            f"dt_s = {JUPEDSIM_DT_S}",
+            "",
+        ]
     for i, dock in enumerate(DOCKS):
         out += ["[[robots]]", f'id = "robot{i + 1}"', f'start = "{dock}"', "heading_deg = 90.0", ""]
     out += task_lines(rng, spots, free, rooms, TASKS, KNOWN, CALL_IN_S)
