@@ -263,6 +263,58 @@ def bench_navigation(quick: bool) -> dict[str, Any]:
     return out
 
 
+def bench_reactive(quick: bool) -> dict[str, Any]:
+    """Scripted people against their JuPedSim twins (issue 13), in one run: W-2-12-1 and
+    the 50-person hospital crowd, process time per simulated second of whole runs (load,
+    build, simulate), beside the reference workload timed in the same run."""
+    from reference import run_once
+
+    from desmrta.api import run_scenario
+
+    def cpu_of_reference() -> float:
+        run_once()
+        out = []
+        for _ in range(7):
+            t0 = time.process_time()
+            run_once()
+            out.append(time.process_time() - t0)
+        return statistics.median(out)
+
+    pairs = [
+        ("ipol/w-2-12-1.toml", "ipol/w-2-12-1-reactive.toml", range(2 if quick else 5)),
+        (
+            "aws-hospital/crowd-50.toml",
+            "aws-hospital/crowd-50-reactive.toml",
+            range(1 if quick else 3),
+        ),
+    ]
+    before = cpu_of_reference()
+    rows = []
+    for files in pairs:
+        for name in files[:2]:
+            path = ROOT / "worlds" / name
+            run_scenario(path, seed=0, overrides=["time_limit_s=5.0"])  # warm caches
+            cpus, sims = [], []
+            for seed in files[2]:
+                t0 = time.process_time()
+                o = run_scenario(path, seed=seed)
+                cpus.append(time.process_time() - t0)
+                sims.append(o.record["sim_time_s"])
+            rows.append(
+                {
+                    "scenario": f"worlds/{name}",
+                    "runs": len(cpus),
+                    "cpu_per_sim_s": sum(cpus) / sum(sims),
+                    "sim_s": statistics.median(sims),
+                }
+            )
+    ref = (before + cpu_of_reference()) / 2
+    for row in rows:
+        row["real_time_factor"] = 1.0 / row["cpu_per_sim_s"]
+        row["per_reference"] = row["cpu_per_sim_s"] / ref
+    return {"reference_cpu_s": ref, "rows": rows}
+
+
 def bench_study(quick: bool) -> list[dict[str, Any]]:
     from desmrta.study.runner import run_study
 
@@ -423,6 +475,29 @@ def markdown(res: dict[str, Any]) -> str:
             f"fmm-dwa against fmm measured in this run: {nv['ratio']:.2f}× the median wall "
             f"time, {nv['ratio_per_sim_s']:.2f}× per simulated second (issue 13's bound: 2×).",
         ]
+    rv = res.get("reactive")
+    if rv:
+        lines += [
+            "",
+            "## Reactive people (JuPedSim) beside their scripted twins, same seeds",
+            "",
+            "| scenario | runs | simulated [s] | process time per simulated s [ms] | "
+            "real-time factor | per simulated s / reference |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in rv["rows"]:
+            lines.append(
+                f"| {row['scenario']} | {row['runs']} | {row['sim_s']:.1f} | "
+                f"{1e3 * row['cpu_per_sim_s']:.1f} | {row['real_time_factor']:.1f}× | "
+                f"{row['per_reference']:.3f} |"
+            )
+        lines += [
+            "",
+            f"Whole runs (load, build, simulate), one core. The reference workload "
+            f"(`benchmarks/reference.py`) took {1e3 * rv['reference_cpu_s']:.0f} ms of "
+            "process time in this run; issue 13 asks the reactive hospital for ≥ 20× real "
+            "time (≤ 50 ms per simulated second).",
+        ]
     lines += [
         "",
         "## Study throughput (`studies/paper-arenas.toml`)",
@@ -464,6 +539,7 @@ def main(argv: list[str] | None = None) -> int:
     res["event_loop"] = bench_event_loop(args.quick)
     res["runs"] = bench_runs(args.quick)
     res["navigation"] = bench_navigation(args.quick)
+    res["reactive"] = bench_reactive(args.quick)
     res["study"] = bench_study(args.quick)
     if not args.quick:
         res["ceiling"] = bench_ceiling(args.quick)
