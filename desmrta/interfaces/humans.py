@@ -73,6 +73,9 @@ class ImposedAgent:
     xy: tuple[float, float]
     #: the body's radius; ``None`` for a person (the model's own body radius)
     radius_m: float | None
+    #: the fastest it moves [m/s]: a model that steps at dt may place it by up to
+    #: ``speed_mps·dt`` off (its motion can change within a step); 0 for a known motion
+    speed_mps: float = 0.0
 
 
 class PedestrianStepper(Protocol):

@@ -188,7 +188,7 @@ def _crowd(
     mine = [h for h in people if h.spec.motion == name]
     nav = spec.navigation
     imposed = [
-        ImposedAgent(r.id, scenario.robot_starts[i], nav.robot_radius_m)
+        ImposedAgent(r.id, scenario.robot_starts[i], nav.robot_radius_m, r.speed_mps)
         for i, r in enumerate(spec.robots)
     ]
     start = scripted.positions_at(np.zeros(1))[0]

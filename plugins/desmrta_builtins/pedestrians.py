@@ -23,11 +23,14 @@ stand-in agent that the model cannot push and that every step is sent exactly wh
 robot will be at the step's end: for the speed models a direct-steering agent whose
 repulsions are zero and whose desired speed is the distance to go over dt; for the social
 force model an agent of 10⁶ kg whose velocity is set to it. People see the stand-ins as
-any other agent of the model. A stand-in falls behind only where its own model forbids
-the step: the speed models stop an agent about to touch another (a robot driving into a
-person's body), and a robot's command given within a step reaches the people one step
-late (:func:`desmrta.sim.kernel.crowd_process`). ``docs/performance.md`` gives the
-measured error.
+any other agent of the model. A stand-in's body is the robot's plus ``speed·dt`` (the
+farthest a robot's command given within a step takes it from where the step was computed
+for, :func:`desmrta.sim.kernel.crowd_process`), so a person who keeps off the stand-in
+keeps off the robot. A stand-in falls behind only where its own model forbids the step:
+the speed models stop an agent about to touch another, so a robot driving into a person's
+body, or two robots driving through each other (``fmm`` does not avoid robots), leave
+their stand-ins at the contact; a stand-in is put back where its robot is once JuPedSim
+accepts an agent there. ``docs/performance.md`` gives the measured error.
 """
 
 from __future__ import annotations
@@ -175,9 +178,18 @@ class JuPedSimCrowd:
         # a body outside the people's walkable area (a robot in a part of the map no person
         # can reach) gets no stand-in: it stays where it was last sent
         self._imposed: list[int | None] = []
-        self._radius = [params.radius_m if a.radius_m is None else a.radius_m for a in imposed]
-        #: how many times a stand-in was put back where it was sent
+        # a stand-in's body is its own and the farthest it can be off where the step was
+        # computed for (a robot's command given within a step), so no person touches it
+        self._radius = [
+            (params.radius_m if a.radius_m is None else a.radius_m) + a.speed_mps * self._dt
+            for a in imposed
+        ]
+        #: the area the people walk (see :func:`_walkable`)
+        self.walkable = walkable
+        #: how many times a stand-in was put back where it was sent, and how many times
+        #: JuPedSim refused one that :meth:`_occupied` let through
         self.replaced = 0
+        self.refused = 0
         self._sent = np.array([a.xy for a in imposed], dtype=float).reshape(-1, 2)
         for i, a in enumerate(imposed):
             radius = params.radius_m if a.radius_m is None else a.radius_m
@@ -185,9 +197,9 @@ class JuPedSimCrowd:
                 self._imposed.append(None)
                 continue
             field = f"robots[{i}].start" if a.radius_m is not None else f"humans ({a.id!r})"
-            self._imposed.append(
-                self._add(a.xy, radius, 0.0, stand_in=True, file=file, field=field)
-            )
+            aid = self._add(a.xy, radius, 0.0, stand_in=True, file=file, field=field)
+            self.sim.agent(aid).model.radius = self._radius[i]
+            self._imposed.append(aid)
         self._walks = [w for _, w in people]
         self._people: list[int] = []
         for h, w in people:
@@ -329,7 +341,8 @@ class JuPedSimCrowd:
             try:
                 new = int(self.sim.add_agent(self._agent_parameters((x, y), POINT_M, True)))
             except RuntimeError:
-                continue  # off the walkable area: next step
+                self.refused += 1  # off the walkable area: next step
+                continue
             self.sim.agent(new).model.radius = self._radius[k]
             self._grid.append(((float(x), float(y)), POINT_M))
             self.sim.mark_agent_for_removal(aid)

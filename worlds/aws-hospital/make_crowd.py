@@ -6,7 +6,7 @@ people who give way change the metrics. Everything is drawn here, once, from a f
 seed, and written out (as ``make_fleet.py`` does, whose helpers it uses):
 
 - **robots**: four, at the docks of the service corridor, halting while a person is within
-  0.6 m ahead (the default 0.5 m is less than a robot's and a person's radii together, so
+  0.7 m ahead (the default 0.5 m is less than a robot's and a person's radii together, so
   a robot would halt inside a body: see ``docs/model.md``, jupedsim);
 - **tasks**: 12, 6 known at the start and 6 called in over the first 3 minutes, in the
   rooms (``task`` spots but the lifts and the entrance) taken in turn, each up to 1.5 m
@@ -48,9 +48,10 @@ TASKS = 12
 KNOWN = 6
 CALL_IN_S = (20.0, 180.0)
 TIME_LIMIT_S = 400.0
-#: the halt rule's reach: above a robot's and a person's radii together (0.325 + 0.25 m), or
-#: a robot halts inside a body and a person who gives way waits for it for good
-SAFETY_RADIUS_M = 0.6
+#: the halt rule's reach: above the distance at which a person touches a robot's JuPedSim
+#: stand-in (0.25 + 0.325 m and the 5 cm a robot goes in a 0.1 s step: 0.625 m), or a robot
+#: drives into the person while its stand-in is held at the contact (docs/model.md)
+SAFETY_RADIUS_M = 0.7
 #: JuPedSim's step: twice the default's, for speed (a first-order model, stable at 0.1 s)
 JUPEDSIM_DT_S = 0.1
 
@@ -108,7 +109,7 @@ def scenario(rng: np.random.Generator, reactive: bool) -> str:
     ]
     out += [
         "[navigation]",
-        f"safety_radius_m = {SAFETY_RADIUS_M}  # halt before a robot touches a body (0.575 m)",
+        f"safety_radius_m = {SAFETY_RADIUS_M}  # halt before a person touches (0.625 m)",
         "",
     ]
     if reactive:
