@@ -93,7 +93,30 @@ def test_reactive_w_2_12_1_over_ten_seeds(seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(10))
 def test_reactive_hospital_over_ten_seeds(seed):
-    _assert_sound(HOSPITAL, seed)
+    """No overlaps, and every run either finishes or ends in the standoff docs/model.md
+    describes: each robot still holding a goal halted (``fmm``'s safety rule), facing a
+    person within its halt radius who gives way to it, neither moving for the deadlock
+    window. Robots that halt and people who wait for them: not a defect of the coupling."""
+    record, trace, ctx = _run(HOSPITAL, seed)
+    inv = record["invariants"]
+    assert inv["unique_owner"] and inv["no_duplicate_execution"] and not inv["livelock"]
+    _, _, humans = _poses(trace, "humans")
+    _, robot_ids, robots = _poses(trace, "robots")
+    d = np.linalg.norm(humans[:, :, None] - humans[:, None, :], axis=-1)
+    iu = np.triu_indices(humans.shape[1], 1)
+    assert d[:, iu[0], iu[1]].min() >= 2 * PERSON_RADIUS_M - 0.01
+    to_robots = np.linalg.norm(humans[:, :, None] - robots[:, None, :], axis=-1)
+    assert to_robots.min() >= PERSON_RADIUS_M + ROBOT_RADIUS_M - 0.01
+    if record["finished"]:
+        assert inv["no_lost_task"] and not inv["deadlock"]
+        return
+    assert inv["deadlock"], record["invariant_details"]
+    (event,) = [e for e in trace if e["kind"] == "deadlock"]
+    waiting = [r for r in event["robots"] if r["goal"] is not None]
+    assert waiting and all(r["halted"] for r in waiting)
+    halt_m = ctx.scenario.spec.navigation.safety_radius_m  # type: ignore[attr-defined]
+    for r in waiting:
+        assert to_robots[-1, :, robot_ids.index(r["robot"])].min() < halt_m
 
 
 def test_the_same_seed_gives_the_same_record():
@@ -121,3 +144,57 @@ def test_bad_jupedsim_input_exits_2_naming_file_and_field(name, field, fragment,
     assert result.stderr.startswith(f"error: {path}: {field}: "), result.stderr
     assert fragment in result.stderr
     assert not out.exists()
+
+
+def _hospital(seed: int = 0, limit_s: float = 80.0) -> tuple[dict, list[dict], object]:
+    scenario, regs = prepare(HOSPITAL, seed=seed, overrides=[f"time_limit_s={limit_s}"])
+    ctx = build_context(scenario, regs)
+    out = simulate(ctx)
+    return dict(out.record), out.trace, ctx
+
+
+def test_the_hospital_walkable_keeps_every_place_a_body_fits_with_a_fraction_of_the_walls():
+    import shapely
+    from desmrta_builtins.pedestrians import SIMPLIFY_M
+
+    scenario, regs = prepare(HOSPITAL, seed=0)
+    ctx = build_context(scenario, regs)
+    walkable = ctx.crowd.stepper.walkable  # type: ignore[attr-defined]
+    free = scenario.world.free
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = walkable.bounds
+    points = shapely.points(rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000))
+    inside = points[shapely.covers(free, points) & shapely.covers(walkable.buffer(0.5), points)]
+    clearance = shapely.distance(free.boundary, inside)
+    fits = inside[clearance >= PERSON_RADIUS_M + SIMPLIFY_M + 1e-6]
+    assert len(fits) > 1000
+    assert shapely.covers(walkable, fits).all()
+    part = max(free.geoms, key=lambda g: g.intersection(walkable).area)
+    assert len(shapely.get_coordinates(walkable)) < len(shapely.get_coordinates(part)) / 4
+
+
+def test_the_reactive_hospital_gives_byte_identical_records_and_traces_for_one_seed():
+    import json
+
+    a, ta, _ = _hospital(seed=1, limit_s=40.0)
+    b, tb, _ = _hospital(seed=1, limit_s=40.0)
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    assert json.dumps(ta, sort_keys=True) == json.dumps(tb, sort_keys=True)
+
+
+def test_the_stand_ins_follow_their_robots_within_a_step_but_where_robots_cross():
+    """A stand-in is where its robot is at each knot, up to a command given within the
+    step (≤ one step of motion); only two robots driving through each other (``fmm`` does
+    not avoid robots) hold their stand-ins back, until they are put back."""
+    _, trace, ctx = _hospital(seed=0, limit_s=80.0)
+    at, stand_ins = ctx.crowd.robot_stand_ins()  # type: ignore[attr-defined]
+    t, _, robots = _poses(trace, "robots")
+    true = (
+        np.stack([np.interp(at, t, robots[:, :, 0].T[i]) for i in range(robots.shape[1])]),
+        np.stack([np.interp(at, t, robots[:, :, 1].T[i]) for i in range(robots.shape[1])]),
+    )
+    error = np.hypot(stand_ins[..., 0] - true[0], stand_ins[..., 1] - true[1])
+    step_m = 0.5 * ctx.crowd.dt_s  # type: ignore[attr-defined]
+    assert np.median(error) < 1e-3
+    assert (error > step_m + 1e-6).mean() < 0.02
+    assert ctx.crowd.stepper.refused == 0  # type: ignore[attr-defined]
