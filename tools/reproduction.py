@@ -2,6 +2,7 @@
 and each of the paper's findings checked in direction, with run counts.
 
     python tools/reproduction.py --paper runs/paper [--sensitivity runs/sens-spacing ...]
+        [--reactive runs/ipol-reactive runs/hospital-reactive]
 
 Prints Markdown on stdout. Nothing here knows what the answer should be: it reads the
 journals and compares.
@@ -119,6 +120,7 @@ PAPER: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
     },
 }
 METRICS = ("M1", "M2", "M3", "M4", "M5")
+SOCIAL = ("M3", "M4", "M5")
 CODES = {
     ("non-adaptive", "global"): "NG",
     ("non-adaptive", "conic"): "NL",
@@ -425,9 +427,46 @@ def _comparisons_with(
     return comparisons(renamed, params)
 
 
+def reactive(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
+    """Each scenario "X reactive" (JuPedSim people) against its scripted twin "X", per code:
+    M3–M5 means, the median paired difference (reactive − scripted, paired by run) and its
+    Wilcoxon p; unfinished runs (a standoff, a time limit) are counted, not dropped."""
+    import numpy as np
+
+    from desmrta.report.stats import signed_rank_p
+
+    lines = [
+        "| configuration | code | runs | finished scripted / reactive | "
+        + " | ".join(f"{m} scripted → reactive (median paired difference; p)" for m in SOCIAL)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(SOCIAL),
+    ]
+    for scen in sorted({k[0] for k in c if k[0].endswith(" reactive")}):
+        twin = scen.removesuffix(" reactive")
+        for code in ("NG", "NL", "AG", "AL"):
+            rs, rr = c.get((twin, code, "")), c.get((scen, code, ""))
+            if not rs or not rr:
+                continue
+            done = f"{sum(r['finished'] for r in rs)} / {sum(r['finished'] for r in rr)}"
+            cols = []
+            for m in SOCIAL:
+                x, y = _paired(rs, rr, m)
+                if not x:
+                    cols.append("–")
+                    continue
+                d = np.array(y) - np.array(x)
+                p = signed_rank_p(d) if np.any(d != 0) else 1.0
+                cols.append(
+                    f"{fmt(statistics.fmean(x))} → **{fmt(statistics.fmean(y))}** "
+                    f"({fmt(float(np.median(d)))}; {p:.2g})"
+                )
+            lines.append(f"| {twin} | {code} | {len(x)} | {done} | " + " | ".join(cols) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--paper", type=Path, required=True, help="study folder of studies/paper.toml")
+    ap.add_argument("--paper", type=Path, help="study folder of studies/paper.toml")
     ap.add_argument(
         "--sensitivity",
         type=Path,
@@ -435,7 +474,25 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         help="study folders of studies/sensitivity/*.toml",
     )
+    ap.add_argument(
+        "--reactive",
+        type=Path,
+        nargs="*",
+        default=[],
+        help="study folders of studies/*-reactive.toml (scripted people beside JuPedSim's)",
+    )
     args = ap.parse_args(argv)
+    if args.paper is None and not args.reactive:
+        ap.error("give --paper, --reactive or both")
+    if args.paper is not None:
+        _paper(args)
+    if args.reactive:
+        print("\n## Reactive people (JuPedSim) against scripted, paired by run\n")
+        print(reactive(cells([r for d in args.reactive for r in load(d)])))
+    return 0
+
+
+def _paper(args: argparse.Namespace) -> None:
     rows = load(args.paper)
     base = cells(rows)
     print(health(args.paper))
@@ -456,7 +513,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.sensitivity:
         print("\n## Sensitivity to the free choices\n")
         print(sensitivity(rows, args.sensitivity))
-    return 0
 
 
 if __name__ == "__main__":
