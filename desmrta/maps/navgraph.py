@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 import networkx as nx
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPolygon, Point, Polygon
+from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import polylabel
 
@@ -80,9 +80,18 @@ def attach(graph: nx.Graph, name: str, xy: XY) -> nx.Graph:
     clear = graph.graph["clear"]
     if not clear.covers(Point(xy)):
         return out
-    for other, data in graph.nodes(data=True):
-        if clear.covers(LineString([xy, data["xy"]])):
-            out.add_edge(name, other, weight=float(np.hypot(*np.subtract(data["xy"], xy))))
+    others = list(graph.nodes(data="xy"))
+    if not others:
+        return out
+    # one vectorised test of every sight line (a hospital's 70 nodes, for each of its
+    # people's legs, were 0.7 s of loading one at a time)
+    ends = np.array([p for _, p in others], dtype=float).reshape(-1, 2)
+    start = np.broadcast_to(np.asarray(xy, dtype=float), ends.shape)
+    seen = shapely.covers(clear, shapely.linestrings(np.stack([start, ends], axis=1)))
+    lengths = np.hypot(*(ends - start).T)
+    for (other, _), ok, length in zip(others, seen.tolist(), lengths.tolist(), strict=True):
+        if ok:
+            out.add_edge(name, other, weight=length)
     return out
 
 
