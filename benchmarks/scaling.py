@@ -11,8 +11,9 @@ Everything is drawn from a fixed seed. The runs use the settings the fleet scena
 in one update) and the defaults otherwise (waypoints at the grid's 0.05 m, ``fmm``
 navigation). Reported: CPU time per simulated second (caches warm), the same as a ratio
 to the fixed reference workload (``benchmarks/reference.py``) timed in the same run, and
-the exponent of a power-law fit per factor over issue 15's ranges (robots 2 → 32, people
-12 → 200, tasks 5 → 64).
+the exponent of a power-law fit per factor, on each run divided by the reference timed
+right before it (the machine's speed drifts within minutes), over issue 15's ranges
+(robots 2 → 32, people 12 → 200, tasks 5 → 64).
 """
 
 from __future__ import annotations
@@ -189,17 +190,23 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for v in values:
             cfg = dict(BASE, **{factor: v})
+            # the machine's speed drifts by 2x within minutes here: each run is divided by
+            # the reference timed right before it, and the fit is made on those ratios
+            row_ref = reference_s(repeat=3)
             row = measure(args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit)
-            row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / ref
+            row["reference_s"] = row_ref
+            row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
             rows.append(row)
             print(json.dumps(row), flush=True)
         lo, hi = FIT_RANGE[factor]
         fit_rows = [r for r in rows if lo <= r[factor] <= hi]
-        fit = exponent([r[factor] for r in fit_rows], [r["cpu_per_sim_s"] for r in fit_rows])
+        fit = exponent(
+            [r[factor] for r in fit_rows], [r["cpu_per_sim_s_in_reference"] for r in fit_rows]
+        )
         out["sweeps"][factor] = {"rows": rows, "exponent": fit, "fit_range": [lo, hi]}
         verdict = "met" if fit <= TARGET[factor] else "NOT met"
         print(
-            f"{factor} {lo} -> {hi}: CPU per simulated second ~ {factor}^{fit:.2f} "
+            f"{factor} {lo} -> {hi}: CPU per simulated second (in references) ~ {factor}^{fit:.2f} "
             f"(target <= {TARGET[factor]}: {verdict})",
             flush=True,
         )
@@ -208,8 +215,10 @@ def main(argv: list[str] | None = None) -> int:
         out["big"] = row
         print(json.dumps(row), flush=True)
     if args.fleet:
+        row_ref = reference_s(repeat=3)
         row = measure_file(args.fleet, args.fleet_limit)
-        row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / ref
+        row["reference_s"] = row_ref
+        row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
         out["fleet"] = row
         print(json.dumps(row), flush=True)
     # the reference again at the end: a machine whose speed drifted during the run shows
