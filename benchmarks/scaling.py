@@ -11,9 +11,9 @@ Everything is drawn from a fixed seed. The runs use the settings the fleet scena
 in one update) and the defaults otherwise (waypoints at the grid's 0.05 m, ``fmm``
 navigation). Reported: CPU time per simulated second (caches warm), the same as a ratio
 to the fixed reference workload (``benchmarks/reference.py``) timed in the same run, and
-the exponent of a power-law fit per factor, on each run divided by the reference timed
-right before it (the machine's speed drifts within minutes), over issue 15's ranges
-(robots 2 → 32, people 12 → 200, tasks 5 → 64).
+the exponent of a power-law fit per factor over issue 15's ranges (robots 2 → 32, people
+12 → 200, tasks 5 → 64). The machine's speed drifts by 2× within minutes: with
+``--repeat N`` each point is the least CPU time of N runs.
 """
 
 from __future__ import annotations
@@ -168,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=float, help="simulated seconds per run (default 120)")
     ap.add_argument("--only", choices=sorted(SWEEPS), action="append", help="sweep(s) to run")
     ap.add_argument("--no-sweeps", action="store_true", help="only --big / --fleet")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per point, the least kept")
     ap.add_argument("--json", type=Path)
     ap.add_argument(
         "--big", action="store_true", help="also 32 robots, 200 people, 64 tasks, 600 s"
@@ -190,23 +191,28 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for v in values:
             cfg = dict(BASE, **{factor: v})
-            # the machine's speed drifts by 2x within minutes here: each run is divided by
-            # the reference timed right before it, and the fit is made on those ratios
-            row_ref = reference_s(repeat=3)
-            row = measure(args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit)
-            row["reference_s"] = row_ref
-            row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
+            # the machine's speed drifts by 2x within minutes here: each run is repeated and
+            # the least CPU time kept (a slow spell only ever adds time; the reference, too
+            # short to follow the drift, is no divisor to pick by), with the reference timed
+            # right before it for the units
+            tries = []
+            for _ in range(args.repeat):
+                row_ref = reference_s(repeat=3)
+                row = measure(args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit)
+                row["reference_s"] = row_ref
+                row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
+                tries.append(row)
+            row = min(tries, key=lambda r: r["cpu_per_sim_s"])
+            row["repeats"] = len(tries)
             rows.append(row)
             print(json.dumps(row), flush=True)
         lo, hi = FIT_RANGE[factor]
         fit_rows = [r for r in rows if lo <= r[factor] <= hi]
-        fit = exponent(
-            [r[factor] for r in fit_rows], [r["cpu_per_sim_s_in_reference"] for r in fit_rows]
-        )
+        fit = exponent([r[factor] for r in fit_rows], [r["cpu_per_sim_s"] for r in fit_rows])
         out["sweeps"][factor] = {"rows": rows, "exponent": fit, "fit_range": [lo, hi]}
         verdict = "met" if fit <= TARGET[factor] else "NOT met"
         print(
-            f"{factor} {lo} -> {hi}: CPU per simulated second (in references) ~ {factor}^{fit:.2f} "
+            f"{factor} {lo} -> {hi}: CPU per simulated second ~ {factor}^{fit:.2f} "
             f"(target <= {TARGET[factor]}: {verdict})",
             flush=True,
         )
