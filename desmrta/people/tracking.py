@@ -461,9 +461,10 @@ def _update(x: FloatArray, p: FloatArray, z: FloatArray, r: float) -> tuple[Floa
     s01 = p[:, 0, 1]
     s11 = p[:, 1, 1] + r
     det = s00 * s11 - s01 * s01
-    # the four entries, each divided by det as before, in one stack and one division
-    neg = -s01
-    s_inv = np.stack((s11, neg, neg, s00), axis=-1).reshape(-1, 2, 2) / det[:, None, None]
+    s_inv = np.empty((len(x), 2, 2))
+    s_inv[:, 0, 0] = s11 / det
+    s_inv[:, 0, 1] = s_inv[:, 1, 0] = -s01 / det
+    s_inv[:, 1, 1] = s00 / det
     k = p[:, :, :2] @ s_inv  # (N, 4, 2)
     x = x + (k @ y[:, :, None])[:, :, 0]
     p = p - k @ p[:, :2, :]
