@@ -1,6 +1,6 @@
 """desmrta's benchmark suite: one entry point, medians over repeats after a warm-up.
 
-    python benchmarks/run.py [--quick] [--json FILE] [--markdown docs/performance.md]
+    python benchmarks/run.py [--quick | --ci] [--json FILE] [--markdown docs/performance.md]
 
 Measures the hot paths against their reference implementations in the same run, whole
 runs of every shipped scenario and code, and study throughput. It fails (exit 1) only
@@ -316,10 +316,12 @@ def bench_navigation(quick: bool) -> dict[str, Any]:
     return out
 
 
-def bench_reactive(quick: bool) -> dict[str, Any]:
+def bench_reactive(quick: bool, horizon_s: float | None = None) -> dict[str, Any]:
     """Scripted people against their JuPedSim twins (issue 13), in one run: W-2-12-1 and
     the 50-person hospital crowd, process time per simulated second of whole runs (load,
-    build, simulate), beside the reference workload timed in the same run."""
+    build, simulate), beside the reference workload timed in the same run. ``horizon_s``
+    cuts the hospital runs short (``--ci``: CI checks that the benchmark runs, and the two
+    whole hospital runs were 50 s of its 15 minutes)."""
     from reference import run_once
 
     from desmrta.api import run_scenario
@@ -348,9 +350,10 @@ def bench_reactive(quick: bool) -> dict[str, Any]:
             path = ROOT / "worlds" / name
             run_scenario(path, seed=0, overrides=["time_limit_s=5.0"])  # warm caches
             cpus, sims = [], []
+            cut = [f"time_limit_s={horizon_s}"] if horizon_s and "hospital" in name else []
             for seed in files[2]:
                 t0 = time.process_time()
-                o = run_scenario(path, seed=seed)
+                o = run_scenario(path, seed=seed, overrides=cut)
                 cpus.append(time.process_time() - t0)
                 sims.append(o.record["sim_time_s"])
             rows.append(
@@ -598,14 +601,18 @@ def markdown(res: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats and runs (for CI)")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and runs")
+    ap.add_argument(
+        "--ci", action="store_true", help="--quick, with the reactive hospital runs cut to 120 s"
+    )
     ap.add_argument("--json", type=Path, help="write the figures as JSON here")
     ap.add_argument("--markdown", type=Path, help="write the tables here (docs/performance.md)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from reference import reference_s
 
-    res: dict[str, Any] = {"quick": args.quick, "machine": machine()}
+    args.quick = args.quick or args.ci
+    res: dict[str, Any] = {"quick": args.quick, "ci": args.ci, "machine": machine()}
     # machines differ 2-4x between sessions: every figure is also given in units of this
     # fixed workload, timed at the start and again at the end of the same run
     res["reference_s"] = reference_s()
@@ -615,7 +622,7 @@ def main(argv: list[str] | None = None) -> int:
     res["event_loop"] = bench_event_loop(args.quick)
     res["runs"] = bench_runs(args.quick)
     res["navigation"] = bench_navigation(args.quick)
-    res["reactive"] = bench_reactive(args.quick)
+    res["reactive"] = bench_reactive(args.quick, horizon_s=120.0 if args.ci else None)
     res["study"] = bench_study(args.quick)
     if not args.quick:
         res["ceiling"] = bench_ceiling(args.quick)
