@@ -76,5 +76,16 @@ def reference_s(repeat: int = 7) -> float:
     return statistics.median(run_once() for _ in range(repeat))
 
 
+def reference_cpu_s(repeat: int = 7) -> float:
+    """:func:`reference_s` in process time: for figures timed in process time."""
+    run_once()
+    samples = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        run_once()
+        samples.append(time.process_time() - t0)
+    return statistics.median(samples)
+
+
 if __name__ == "__main__":
     print(f"reference workload v{VERSION}: {reference_s() * 1e3:.1f} ms (median of 7)")

@@ -241,7 +241,7 @@ def bench_navigation(quick: bool) -> dict[str, Any]:
     import subprocess
 
     # this script's folder is on sys.path when it runs; mypy does not search it
-    from reference import reference_s, run_once  # type: ignore[import-not-found]
+    from reference import reference_cpu_s, reference_s  # type: ignore[import-not-found]
 
     from desmrta.api import run_scenario
 
@@ -251,17 +251,8 @@ def bench_navigation(quick: bool) -> dict[str, Any]:
     models = ("fmm", "fmm-dwa")
     out: dict[str, Any] = {"scenario": str(path.relative_to(ROOT))}
 
-    def ref_cpu_s() -> float:
-        run_once()
-        samples = []
-        for _ in range(7):
-            t0 = time.process_time()
-            run_once()
-            samples.append(time.process_time() - t0)
-        return statistics.median(samples)
-
     ref_wall = [reference_s()]
-    ref_cpu = [ref_cpu_s()]
+    ref_cpu = [reference_cpu_s()]
     walls: dict[str, list[float]] = {m: [] for m in models}
     cpus: dict[str, list[float]] = {m: [] for m in models}
     sims: dict[str, list[float]] = {m: [] for m in models}
@@ -280,7 +271,7 @@ def bench_navigation(quick: bool) -> dict[str, Any]:
                 cpus[model].append(time.process_time() - c0)
                 sims[model].append(o.record["sim_time_s"])
     ref_wall.append(reference_s())
-    ref_cpu.append(ref_cpu_s())
+    ref_cpu.append(reference_cpu_s())
     out["reference_ms"] = statistics.median(ref_wall) * 1e3
     out["reference_cpu_ms"] = statistics.median(ref_cpu) * 1e3
     for model in models:
@@ -322,18 +313,9 @@ def bench_reactive(quick: bool, horizon_s: float | None = None) -> dict[str, Any
     build, simulate), beside the reference workload timed in the same run. ``horizon_s``
     cuts the hospital runs short (``--ci``: CI checks that the benchmark runs, and the two
     whole hospital runs were 50 s of its 15 minutes)."""
-    from reference import run_once
+    from reference import reference_cpu_s
 
     from desmrta.api import run_scenario
-
-    def cpu_of_reference() -> float:
-        run_once()
-        out = []
-        for _ in range(7):
-            t0 = time.process_time()
-            run_once()
-            out.append(time.process_time() - t0)
-        return statistics.median(out)
 
     pairs = [
         ("ipol/w-2-12-1.toml", "ipol/w-2-12-1-reactive.toml", range(2 if quick else 5)),
@@ -343,7 +325,7 @@ def bench_reactive(quick: bool, horizon_s: float | None = None) -> dict[str, Any
             range(1 if quick else 3),
         ),
     ]
-    before = cpu_of_reference()
+    before = reference_cpu_s()
     rows = []
     for files in pairs:
         for name in files[:2]:
@@ -364,7 +346,7 @@ def bench_reactive(quick: bool, horizon_s: float | None = None) -> dict[str, Any
                     "sim_s": statistics.median(sims),
                 }
             )
-    ref = (before + cpu_of_reference()) / 2
+    ref = (before + reference_cpu_s()) / 2
     for row in rows:
         row["real_time_factor"] = 1.0 / row["cpu_per_sim_s"]
         row["per_reference"] = row["cpu_per_sim_s"] / ref
