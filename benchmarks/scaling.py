@@ -103,54 +103,42 @@ def scenario(
     return "\n".join(lines) + "\n"
 
 
-def measure(
-    world_dir: Path, robots: int, people: int, tasks: int, limit_s: float
-) -> dict[str, Any]:
+def _timed(path: Path, warm_s: float, overrides: list[str]) -> tuple[dict[str, Any], Any]:
+    """One run of ``path`` (seed 1) after a ``warm_s`` warm-up run that fills the fields and
+    caches: its simulated, wall and CPU seconds, and its record."""
     from desmrta.api import run_scenario
 
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "scale.toml"
-        path.write_text(
-            scenario(world_dir, robots, people, tasks, limit_s, seed=7), encoding="utf-8"
-        )
-        run_scenario(path, seed=1, overrides=["time_limit_s=5.0"])  # warm fields and caches
-        t0, c0 = time.perf_counter(), time.process_time()
-        o = run_scenario(path, seed=1)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    run_scenario(path, seed=1, overrides=[f"time_limit_s={warm_s}"])
+    t0, c0 = time.perf_counter(), time.process_time()
+    o = run_scenario(path, seed=1, overrides=overrides)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim = float(o.record["sim_time_s"])
     return {
-        "robots": robots,
-        "people": people,
-        "tasks": tasks,
         "sim_s": sim,
         "wall_s": wall,
         "cpu_s": cpu,
         "wall_per_sim_s": wall / sim,
         "cpu_per_sim_s": cpu / sim,
         "tasks_done": sum(t["done"] for t in o.record["tasks"]),
-    }
+    }, o.record
+
+
+def measure(
+    world_dir: Path, robots: int, people: int, tasks: int, limit_s: float
+) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "scale.toml"
+        path.write_text(
+            scenario(world_dir, robots, people, tasks, limit_s, seed=7), encoding="utf-8"
+        )
+        timed, _ = _timed(path, 5.0, [])
+    return {"robots": robots, "people": people, "tasks": tasks, **timed}
 
 
 def measure_file(path: Path, limit_s: float) -> dict[str, Any]:
     """A shipped scenario (e.g. ``fleet-32.toml``) for ``limit_s`` simulated seconds."""
-    from desmrta.api import run_scenario
-
-    run_scenario(path, seed=1, overrides=["time_limit_s=2.0"])  # warm fields and caches
-    t0, c0 = time.perf_counter(), time.process_time()
-    o = run_scenario(path, seed=1, overrides=[f"time_limit_s={limit_s}"])
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    sim = float(o.record["sim_time_s"])
-    tasks = o.record["tasks"]
-    return {
-        "scenario": str(path),
-        "sim_s": sim,
-        "wall_s": wall,
-        "cpu_s": cpu,
-        "wall_per_sim_s": wall / sim,
-        "cpu_per_sim_s": cpu / sim,
-        "tasks": len(tasks),
-        "tasks_done": sum(t["done"] for t in tasks),
-    }
+    timed, record = _timed(path, 2.0, [f"time_limit_s={limit_s}"])
+    return {"scenario": str(path), **timed, "tasks": len(record["tasks"])}
 
 
 def exponent(xs: list[float], ys: list[float]) -> float:
