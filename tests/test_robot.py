@@ -228,3 +228,23 @@ def test_any_command_sequence(commands: list[tuple[float, str]]) -> None:
     for a, b in intervals:
         expected_moving |= (times >= a) & (times < b)
     np.testing.assert_array_equal(moving, expected_moving)
+
+
+def test_a_driven_robot_counts_as_moving_only_with_a_velocity() -> None:
+    """The metrics' moving flag (SPEC §9) is motion, not intent: a driven robot its
+    strategy sets going again holds no velocity until its planner's next tick, and a
+    metric sample between the two (A W-2-2-1 run's ARBR resume at 20.0 s, the planner's
+    tick 1.4e-14 s later) must not count a robot at rest as moving."""
+    robot = Robot("r1", 0, (0.0, 0.0), 0.0, SPEED)
+    robot.driven = True
+    robot.follow(0.0, PATH, "T")
+    robot.drive(0.0, (0.5, 0.0))
+    robot.set_stopped(1.0, True)
+    robot.set_stopped(2.0, False)  # going, not yet moving
+    assert robot.moving and not robot.in_motion
+    robot.drive(2.0 + 1.4e-14, (0.5, 0.0))
+    assert robot.in_motion
+    robot.set_stopped(3.0, True)  # a last knot: the log interpolates between knots
+    xy, moving, _ = robot.trajectory(np.array([0.5, 1.5, 2.0, 2.5]))
+    assert moving.tolist() == [True, False, False, True]
+    np.testing.assert_allclose(xy[:, 0], [0.25, 0.5, 0.5, 0.75])

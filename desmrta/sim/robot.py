@@ -59,6 +59,7 @@ class Robot:
         self._interrupt_pending = False
         self.log_t: list[float] = [0.0]
         self.log_xy: list[XY] = [start]
+        #: whether the robot is in motion after each knot (:attr:`in_motion`)
         self.log_moving: list[bool] = [False]
         self.log_holding: list[bool] = [False]
         #: driven by a local planner's velocity commands rather than along its path
@@ -79,6 +80,15 @@ class Robot:
             and not self.halted
             and self.s_ref < self.length
         )
+
+    @property
+    def in_motion(self) -> bool:
+        """Whether the robot is actually moving: what the metrics count (SPEC §9). A driven
+        robot its strategy has just set going holds no velocity until its planner's next
+        tick (up to one control period): going, but not yet moving."""
+        if self.driven:
+            return self.moving and (self.vel[0] != 0.0 or self.vel[1] != 0.0)
+        return self.moving
 
     def arc_at(self, t: float) -> float:
         if not self.moving or self.driven:
@@ -275,7 +285,7 @@ class Robot:
         self.log_holding.append(self.goal is not None)
 
     def _changed(self, now: float, wake: bool = True) -> None:
-        self._log(now, self.xy_ref, self.moving)
+        self._log(now, self.xy_ref, self.in_motion)
         proc = self.proc
         if not wake:
             return
