@@ -369,3 +369,47 @@ def test_scan_velocity_predicts_an_untracked_walker_from_the_previous_scan() -> 
             assert not drift.any()
         vx_cmd, vy_cmd = dwa.command(second)
         assert (math.hypot(vx_cmd, vy_cmd) < 0.45) == moves, (scan, dt_s, vx_cmd)
+
+
+def _corridor_dwa(params: DWAParams) -> Any:
+    scenario, _ = prepare(IPOL / "s-blocked.toml")
+    return (
+        default_registries()
+        .navigation.get("fmm-dwa")
+        .build(params, scenario.world, {"end": (37.0, 7.5)}, NavigationSpec())
+    )
+
+
+@pytest.mark.parametrize(
+    ("min_speed", "robot_vx", "floor"),
+    [
+        (0.0, 0.0, 0.0),  # off: the whole window
+        (0.1, 0.0, 0.1),  # from rest: standing, or at least 0.1 m/s
+        (0.1, 0.3, 0.1),  # driving: the window lies above the floor anyway
+        (0.3, 0.0, 0.1),  # above what one period reaches from rest: the window's edge
+        (0.3, 0.05, 0.1),
+    ],
+)
+def test_dwa_min_speed_samples_no_creep(min_speed: float, robot_vx: float, floor: float) -> None:
+    """With ``min_speed_mps`` no candidate is slower than the floor but standing and the
+    hardest braking (candidate 0); the floor never exceeds what the window reaches from
+    rest in one period along an axis, so a standing robot can always set off."""
+    dwa = _corridor_dwa(DWAParams(min_speed_mps=min_speed))
+    xy = np.array([20.0, 7.5])
+    path = dwa.path("end", (20.0, 7.5))
+    none = np.zeros((0, 2))
+    tracker = make_tracker(TrackingSpec())
+    view = LocalView(
+        1.0, "r", xy, np.array([robot_vx, 0.0]), 0.5, "end", path, none, none, tracker, 0.1
+    )
+    vel = dwa._candidates(view, 0.5)
+    speed = np.hypot(vel[1:, 0], vel[1:, 1])
+    assert ((speed < 1e-3) | (speed >= floor - 1e-9)).all()
+    if floor > 0:
+        # without the floor the window holds creeps, unless the robot is driving fast
+        full = _corridor_dwa(DWAParams(min_speed_mps=0.0))._candidates(view, 0.5)
+        slow = np.hypot(full[1:, 0], full[1:, 1])
+        assert ((slow > 1e-3) & (slow < floor - 1e-9)).any() == (robot_vx < 0.2)
+    if robot_vx == 0.0:
+        vx_cmd, vy_cmd = dwa.command(view)
+        assert math.hypot(vx_cmd, vy_cmd) >= min(floor, 0.1) - 1e-9 and vx_cmd > 0

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -45,11 +45,13 @@ from desmrta import (
     Registry,
     World,
     hookimpl,
-    spec_field,
 )
 from desmrta.maps import OccupancyGrid
 from desmrta_builtins.dwa_grid import PaddedGrid
-from desmrta_builtins.navigation import FMMNavigation, FMMNavigator, FMMParams
+from desmrta_builtins.dwa_params import DWAParams
+from desmrta_builtins.navigation import FMMNavigation, FMMNavigator
+
+__all__ = ["DWANavigation", "DWANavigator", "DWAParams"]
 
 XY = tuple[float, float]
 #: rollout points the compiled loop takes (``dwa_compiled.MAX_POINTS``; tested equal)
@@ -66,67 +68,6 @@ class _Tracks:
     xy: FloatArray
     yy: FloatArray
     vel: FloatArray
-
-
-@dataclass(frozen=True)
-class DWAParams(FMMParams):
-    """Parameters of ``fmm-dwa`` (``[params.fmm-dwa]``): the ``fmm`` global path's, and the
-    local planner's. The paper gives the MBot's footprint and speed; the rest are ours."""
-
-    accel_mps2: float = spec_field(
-        1.0, gt=0.0, le=10.0, doc="acceleration limit per axis (the dynamic window)"
-    )
-    horizon_s: float = spec_field(1.5, gt=0.0, le=5.0, doc="rollout horizon of each sample")
-    rollout_step_s: float = spec_field(0.1, gt=0.0, le=1.0, doc="time between rollout points")
-    samples: int = spec_field(7, ge=2, le=25, doc="velocity samples per axis of the window")
-    laser_range_m: float = spec_field(4.0, gt=0.0, doc="range of the lasers (360°)")
-    person_radius_m: float = spec_field(0.25, ge=0.0, le=1.0, doc="a person's body radius")
-    person_margin_m: float = spec_field(
-        0.2, ge=0.0, le=2.0, doc="clearance kept beyond robot + person radii"
-    )
-    robot_margin_m: float = spec_field(
-        0.1, ge=0.0, le=2.0, doc="clearance kept beyond two robots' radii"
-    )
-    goal_tolerance_m: float = spec_field(
-        0.05, gt=0.0, le=0.4, doc="arrived when this close to the end of the path"
-    )
-    resume_progress_m: float = spec_field(
-        0.05, ge=0.0, doc="a waiting robot sets off when a rollout gains this much"
-    )
-    set_off_speed_mps: float = spec_field(
-        0.1,
-        ge=0.0,
-        le=1.0,
-        doc="a robot this slow sets off only on a rollout clear of every walking person",
-    )
-    track_gate_m: float = spec_field(
-        0.5,
-        gt=0.0,
-        le=2.0,
-        doc="a laser return takes the velocity of the robot's track nearest it within this",
-    )
-    social_sigma_m: float = spec_field(
-        0.5, gt=0.0, doc="σ of the social Gaussian in the social cost (SPEC §6: σ_s)"
-    )
-    social_range_m: float = spec_field(6.0, gt=0.0, doc="tracked people farther are ignored")
-    weight_progress: float = spec_field(1.0, ge=0.0, doc="score of progress along the plan")
-    weight_path: float = spec_field(0.5, ge=0.0, doc="cost per metre off the global path")
-    weight_social: float = spec_field(1.0, ge=0.0, doc="cost of expected social cost")
-    weight_obstacle: float = spec_field(0.5, ge=0.0, doc="cost of nearness to laser returns")
-    obstacle_ramp_m: float = spec_field(
-        0.5, gt=0.0, doc="laser returns closer than clearance + this add nearness cost"
-    )
-    weight_speed: float = spec_field(0.1, ge=0.0, doc="score of speed")
-    scan_velocity: bool = spec_field(
-        False,
-        doc="a return no track predicts walking takes its velocity from the previous laser "
-        "scan (the nearest previous return within track_gate_m)",
-    )
-    backend: Literal["numpy", "numba"] = spec_field(
-        "numba",
-        doc="numba: the rollouts and scoring as one compiled loop (dwa_compiled), the same "
-        "commands; numpy: vectorised passes, the reference",
-    )
 
 
 class DWANavigator:
@@ -479,6 +420,16 @@ class DWANavigator:
         vel = np.concatenate((np.array(rows[:1]), (v0x, v0y) + dv * self._unit, carrots))
         sp = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         vel *= (vcap / np.maximum(sp, vcap))[:, None]
+        if p.min_speed_mps > 0.0:
+            # a creep is neither progress nor safety: whoever it closes in on gets no
+            # warning from it (candidate 0, braking, stays: it is how the robot stops)
+            sp = np.minimum(sp, vcap)
+            # never above what the window reaches from rest in one period along an axis,
+            # or a standing robot could never set off
+            floor = min(p.min_speed_mps, vcap, dv)
+            keep = (sp < 1e-3) | (sp >= floor - 1e-12)
+            keep[0] = True
+            vel = vel[keep]
         return vel
 
     def _tracks(self, view: LocalView) -> _Tracks | None:
