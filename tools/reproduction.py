@@ -3,6 +3,7 @@ and each of the paper's findings checked in direction, with run counts.
 
     python tools/reproduction.py --paper runs/paper [--sensitivity runs/sens-spacing ...]
         [--reactive runs/ipol-reactive runs/hospital-reactive]
+        [--navigation runs/paper-fmm-dwa]
 
 Prints Markdown on stdout. Nothing here knows what the answer should be: it reads the
 journals and compares.
@@ -464,6 +465,57 @@ def reactive(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+#: issue 13's M5 criterion: the sum of the robot's and a person's radii [m]
+RADII_M = 0.325 + 0.25
+
+
+def navigation(
+    dwa: dict[tuple[str, str, str], list[dict[str, Any]]],
+    fmm: dict[tuple[str, str, str], list[dict[str, Any]]] | None,
+) -> str:
+    """Median M5 per cell under ``fmm-dwa`` beside Table II's (and ``fmm``'s, when given),
+    with how many runs came closer than the sum of radii, and the runs' health."""
+    order = list(CODES.values())
+    scen = sorted({k[0] for k in dwa}, key=_scenario_order)
+    head = "| configuration | paper NG / NL / AG / AL |"
+    if fmm is not None:
+        head += " fmm |"
+    head += f" fmm-dwa | runs < {RADII_M:.3f} m | finished / invariants |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+
+    def medians(c: dict[tuple[str, str, str], list[dict[str, Any]]], name: str) -> str:
+        return " / ".join(fmt((stat(c.get((name, k, ""), []), "M5") or (None,))[0]) for k in order)
+
+    for name in scen:
+        paper = " / ".join(fmt(PAPER.get((name, k), {}).get("M5", (None,))[0]) for k in order)
+        row = f"| {name} | {paper} |"
+        if fmm is not None:
+            row += f" {medians(fmm, name)} |"
+        below = [
+            sum((r["metrics"].get("M5") or 1e9) < RADII_M for r in dwa.get((name, k, ""), []))
+            for k in order
+        ]
+        rs = [r for k in order for r in dwa.get((name, k, ""), [])]
+        healthy = sum(
+            r["invariants"].get("unique_owner", True)
+            and r["invariants"].get("no_duplicate_execution", True)
+            and r["invariants"].get("no_lost_task", True)
+            and not r["invariants"].get("deadlock")
+            and not r["invariants"].get("livelock")
+            for r in rs
+        )
+        done = sum(bool(r.get("finished")) for r in rs)
+        counts = ", ".join(map(str, below))
+        row += f" {medians(dwa, name)} | {counts} | {done} / {healthy} of {len(rs)} |"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def _scenario_order(name: str) -> tuple[int, str]:
+    known = ["R-I", "R-II", "IPOL W-2-2-1", "IPOL S-2-1-1", "IPOL W-2-12-1", "IPOL A-3-1-5"]
+    return (known.index(name) if name in known else len(known), name)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paper", type=Path, help="study folder of studies/paper.toml")
@@ -481,11 +533,21 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         help="study folders of studies/*-reactive.toml (scripted people beside JuPedSim's)",
     )
+    ap.add_argument(
+        "--navigation",
+        type=Path,
+        help="study folder of studies/paper-fmm-dwa.toml (M5 under fmm-dwa; beside "
+        "--paper's fmm when given)",
+    )
     args = ap.parse_args(argv)
-    if args.paper is None and not args.reactive:
-        ap.error("give --paper, --reactive or both")
+    if args.paper is None and not args.reactive and args.navigation is None:
+        ap.error("give --paper, --reactive, --navigation or several")
     if args.paper is not None:
         _paper(args)
+    if args.navigation is not None:
+        print("\n## M5 under `fmm-dwa` (median per cell, Table I defaults)\n")
+        fmm = cells(load(args.paper)) if args.paper is not None else None
+        print(navigation(cells(load(args.navigation)), fmm))
     if args.reactive:
         print("\n## Reactive people (JuPedSim) against scripted, paired by run\n")
         print(reactive(cells([r for d in args.reactive for r in load(d)])))
