@@ -53,6 +53,21 @@ def test_a_reactive_person_walking_head_on_steps_aside_where_the_scripted_one_do
     assert _offset_at_crossing(DATA / "head-on-scripted.toml") < 0.05
 
 
+def test_a_person_off_their_leg_who_cannot_see_its_end_goes_back_to_where_they_last_did():
+    """JuPedSim walks a person straight at their target: one pushed behind a wall would
+    walk into it for good (the hospital's standoffs), so they steer back to the last place
+    they saw the target from until they see it again."""
+    scenario, regs = prepare(DATA / "behind-crate.toml", seed=0)
+    crowd = build_context(scenario, regs).crowd.stepper  # type: ignore[attr-defined]
+    end = (3.0, 1.0)
+    assert crowd._in_sight(np.array([[2.0, 3.0]]), [end]) == [(1.0, 1.0)]  # the start
+    assert crowd._in_sight(np.array([[2.0, 1.1]]), [end]) == [end]  # on the leg
+    assert crowd._in_sight(np.array([[2.0, 3.0]]), [end]) == [(2.0, 1.1)]
+    assert crowd._in_sight(np.array([[3.0, 2.5]]), [end]) == [end]  # off it, in sight
+    assert crowd._in_sight(np.array([[2.0, 3.0]]), [end]) == [(3.0, 2.5)]
+    assert crowd._in_sight(np.array([[2.0, 3.0]]), [None]) == [None]  # standing
+
+
 def _clearances(path: Path, seed: int) -> tuple[dict, float, float]:
     record, trace, ctx = _run(path, seed)
     assert isinstance(ctx.crowd, ReactiveCrowd)  # type: ignore[attr-defined]
@@ -93,30 +108,11 @@ def test_reactive_w_2_12_1_over_ten_seeds(seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(10))
 def test_reactive_hospital_over_ten_seeds(seed):
-    """No overlaps, and every run either finishes or ends in the standoff docs/model.md
-    describes: each robot still holding a goal halted (``fmm``'s safety rule), facing a
-    person within its halt radius who gives way to it, neither moving for the deadlock
-    window. Robots that halt and people who wait for them: not a defect of the coupling."""
-    record, trace, ctx = _run(HOSPITAL, seed)
-    inv = record["invariants"]
-    assert inv["unique_owner"] and inv["no_duplicate_execution"] and not inv["livelock"]
-    _, _, humans = _poses(trace, "humans")
-    _, robot_ids, robots = _poses(trace, "robots")
-    d = np.linalg.norm(humans[:, :, None] - humans[:, None, :], axis=-1)
-    iu = np.triu_indices(humans.shape[1], 1)
-    assert d[:, iu[0], iu[1]].min() >= 2 * PERSON_RADIUS_M - 0.01
-    to_robots = np.linalg.norm(humans[:, :, None] - robots[:, None, :], axis=-1)
-    assert to_robots.min() >= PERSON_RADIUS_M + ROBOT_RADIUS_M - 0.01
-    if record["finished"]:
-        assert inv["no_lost_task"] and not inv["deadlock"]
-        return
-    assert inv["deadlock"], record["invariant_details"]
-    (event,) = [e for e in trace if e["kind"] == "deadlock"]
-    waiting = [r for r in event["robots"] if r["goal"] is not None]
-    assert waiting and all(r["halted"] for r in waiting)
-    halt_m = ctx.scenario.spec.navigation.safety_radius_m  # type: ignore[attr-defined]
-    for r in waiting:
-        assert to_robots[-1, :, robot_ids.index(r["robot"])].min() < halt_m
+    """No overlaps, and every run finishes with its invariants holding: no standoff. Seeds
+    0, 4, 8 and 9 used to end on the deadlock guard: a person a robot had pushed off their
+    leg walked straight at a waypoint they could no longer see, into the wall, beside the
+    robot that waited for them (``JuPedSimCrowd._in_sight``)."""
+    _assert_sound(HOSPITAL, seed)
 
 
 def test_the_same_seed_gives_the_same_record():
@@ -195,6 +191,9 @@ def test_the_stand_ins_follow_their_robots_within_a_step_but_where_robots_cross(
     )
     error = np.hypot(stand_ins[..., 0] - true[0], stand_ins[..., 1] - true[1])
     step_m = 0.5 * ctx.crowd.dt_s  # type: ignore[attr-defined]
+    apart = np.hypot(true[0][:, None] - true[0][None], true[1][:, None] - true[1][None])
+    apart[np.arange(len(apart)), np.arange(len(apart))] = np.inf
+    crossing = apart.min(axis=1) < 2 * (ROBOT_RADIUS_M + step_m)  # two stand-ins touch
     assert np.median(error) < 1e-3
-    assert (error > step_m + 1e-6).mean() < 0.02
+    assert (error[~crossing] > step_m + 1e-6).mean() < 0.02
     assert ctx.crowd.stepper.refused == 0  # type: ignore[attr-defined]

@@ -16,6 +16,10 @@ from the same stream ``human/<id>``; the same W/S/A dynamics and pauses), but as
 agent steered waypoint by waypoint (a direct-steering journey: the strategic and tactical
 levels are ours, the operational level JuPedSim's), so it gives way. A waypoint is reached
 within ``arrive_m``; the last one of a walk (where the person then stands) within 5 cm.
+JuPedSim walks an agent straight at its target, so a person who was pushed off their leg
+round a corner (making way for a robot) and can no longer see the waypoint steers back to
+the last place they saw it from: walking at it would press them into the wall for good,
+beside the robot that waits for them (the hospital's standoffs, ``docs/model.md``).
 
 **Robots** (and people another model walks) are *imposed agents*. JuPedSim cannot place an
 agent (positions are read-only, and a new agent may not overlap an old one), so each is a
@@ -111,6 +115,11 @@ class _Walk:
         self.legs = 0
         self.step = 1
         self.j: int | None = 1 if n > 1 else None
+
+    def leg_start(self) -> XY:
+        """Where the current leg starts: the waypoint reached last (the start at first)."""
+        assert self.j is not None
+        return self.route[self.j - self.step]
 
     def last(self) -> bool:
         """The current target is where the person will stand."""
@@ -214,6 +223,12 @@ class JuPedSimCrowd:
                 )
             )
         self._xy = self._read_positions()
+        # a person pushed off their leg can lose sight of its end (JuPedSim's direct steering
+        # walks straight at a target, through a wall if one is in the way): the last place
+        # they saw it from, and on which leg (Walk.legs)
+        shapely.prepare(walkable)
+        self._seen: list[XY] = [w.route[0] for w in self._walks]
+        self._seen_leg = [0] * len(self._walks)
         self._grid: list[tuple[XY, float]] = []
         self._target: dict[int, XY | None] = {}
         self._speed: dict[int, float] = {}
@@ -312,8 +327,13 @@ class JuPedSimCrowd:
             for k, aid in enumerate(self._imposed)
             if aid is not None
         ]
-        for k, (aid, walk) in enumerate(zip(self._people, self._walks, strict=True)):
-            target, speed = walk.command(self._t, (out[k, 0], out[k, 1]), self.params.arrive_m)
+        commands = [
+            walk.command(self._t, (out[k, 0], out[k, 1]), self.params.arrive_m)
+            for k, walk in enumerate(self._walks)
+        ]
+        steer = self._in_sight(out, [c[0] for c in commands])
+        for k, (aid, (target, speed)) in enumerate(zip(self._people, commands, strict=True)):
+            target = steer[k]
             if target != self._target.get(aid) or speed != self._speed.get(aid):
                 agent = self.sim.agent(aid)
                 if target is not None:
@@ -325,6 +345,36 @@ class JuPedSimCrowd:
         self._xy = self._read_positions()
         self._replace_lagging()
         return self._xy.copy()
+
+    def _in_sight(self, xy: FloatArray, targets: Sequence[XY | None]) -> list[XY | None]:
+        """Where each person steers: their target, or, for one who cannot see it (pushed
+        off their leg behind a corner, a robot or a crowd having made way for), back to the
+        last place they saw it from, so they walk round the corner rather than into it.
+
+        A person within a body's radius of their leg sees its end (a leg lies in the free
+        space); others are tested, all in one vectorised call, only while off it.
+        """
+        steer = list(targets)
+        off: list[int] = []
+        for k, (walk, target) in enumerate(zip(self._walks, targets, strict=True)):
+            if target is None:
+                continue
+            if self._seen_leg[k] != walk.legs:
+                self._seen_leg[k] = walk.legs
+                self._seen[k] = walk.leg_start()
+            here = (float(xy[k, 0]), float(xy[k, 1]))
+            if _to_segment_m(here, walk.leg_start(), target) <= self.params.radius_m:
+                self._seen[k] = here
+            else:
+                off.append(k)
+        if off:
+            lines = shapely.linestrings([[(xy[k, 0], xy[k, 1]), targets[k]] for k in off])
+            for k, sees in zip(off, shapely.covers(self.walkable, lines), strict=True):
+                if sees:
+                    self._seen[k] = (float(xy[k, 0]), float(xy[k, 1]))
+                else:
+                    steer[k] = self._seen[k]
+        return steer
 
     def _replace_lagging(self) -> None:
         """Put a stand-in its model held back (two robots' stand-ins touching stop each
@@ -405,6 +455,14 @@ class JuPedSimHumans:
                 del self._walkables[next(iter(self._walkables))]
             self._walkables[key] = area
         return self._walkables[key]
+
+
+def _to_segment_m(p: XY, a: XY, b: XY) -> float:
+    """Distance from ``p`` to the segment from ``a`` to ``b``."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    n2 = dx * dx + dy * dy
+    u = 0.0 if n2 == 0.0 else min(1.0, max(0.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / n2))
+    return math.hypot(p[0] - a[0] - u * dx, p[1] - a[1] - u * dy)
 
 
 def _walkable(
