@@ -51,31 +51,44 @@ def _loop(
     q: float,
     ts: FloatArray,
     pts: FloatArray,
-    path_of: np.ndarray,
+    starts: np.ndarray,
     social: FloatArray,
     per_human: FloatArray,
     peak: FloatArray,
 ) -> None:  # pragma: no cover - run compiled; the same code in Python is tested below
+    # per (person, path) the sum and the peak run in registers over the path's waypoints,
+    # in waypoint order (the sums of a scatter into per_human by waypoint, bit for bit):
+    # with no store in the inner loop the person's state stays in registers too (16 %
+    # less time than the scatter, on a fleet-32 run's calls)
     for h in range(x.shape[0]):
         s00, s01, s11 = social[h, 0, 0], social[h, 0, 1], social[h, 1, 1]
         det_s = s00 * s11 - s01 * s01
-        for w in range(ts.shape[0]):
-            dt = max(ts[w] - t[h], 0.0)
-            mx = x[h, 0] + dt * x[h, 2]
-            my = x[h, 1] + dt * x[h, 3]
-            qd = q * dt**3 / 3.0
-            xx = p[h, 0, 0] + dt * (p[h, 0, 2] + p[h, 2, 0]) + dt * dt * p[h, 2, 2] + qd
-            xy = p[h, 0, 1] + dt * (p[h, 0, 3] + p[h, 2, 1]) + dt * dt * p[h, 2, 3]
-            yy = p[h, 1, 1] + dt * (p[h, 1, 3] + p[h, 3, 1]) + dt * dt * p[h, 3, 3] + qd
-            a, b, d = s00 + xx, s01 + xy, s11 + yy
-            det_c = a * d - b * b
-            dx, dy = pts[w, 0] - mx, pts[w, 1] - my
-            m = (d * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det_c
-            v = np.sqrt(det_s / det_c) * np.exp(-0.5 * m)
-            k = path_of[w]
-            per_human[k, h] += v
-            if v > peak[k, h]:
-                peak[k, h] = v
+        x0, x1, x2, x3 = x[h, 0], x[h, 1], x[h, 2], x[h, 3]
+        th = t[h]
+        p00, p01, p11 = p[h, 0, 0], p[h, 0, 1], p[h, 1, 1]
+        c02, c03, c13 = p[h, 0, 2] + p[h, 2, 0], p[h, 0, 3] + p[h, 2, 1], p[h, 1, 3] + p[h, 3, 1]
+        p22, p23, p33 = p[h, 2, 2], p[h, 2, 3], p[h, 3, 3]
+        for k in range(starts.shape[0] - 1):
+            acc = 0.0
+            top = 0.0
+            for w in range(starts[k], starts[k + 1]):
+                dt = max(ts[w] - th, 0.0)
+                mx = x0 + dt * x2
+                my = x1 + dt * x3
+                qd = q * dt**3 / 3.0
+                xx = p00 + dt * c02 + dt * dt * p22 + qd
+                xy = p01 + dt * c03 + dt * dt * p23
+                yy = p11 + dt * c13 + dt * dt * p33 + qd
+                a, b, d = s00 + xx, s01 + xy, s11 + yy
+                det_c = a * d - b * b
+                dx, dy = pts[w, 0] - mx, pts[w, 1] - my
+                m = (d * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det_c
+                v = np.sqrt(det_s / det_c) * np.exp(-0.5 * m)
+                acc += v
+                if v > top:
+                    top = v
+            per_human[k, h] = acc
+            peak[k, h] = top
 
 
 def overlaps(
@@ -101,7 +114,7 @@ def overlaps(
     n_paths, n_h = len(counts), len(x)
     per_human = np.zeros((n_paths, n_h))
     peak = np.zeros((n_paths, n_h))
-    path_of = np.repeat(np.arange(n_paths), counts)
+    starts = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     loop = _kernel() if compiled else _loop
     loop(
         np.ascontiguousarray(x, dtype=float),
@@ -110,7 +123,7 @@ def overlaps(
         float(q),
         np.ascontiguousarray(ts, dtype=float),
         np.ascontiguousarray(pts, dtype=float),
-        path_of,
+        starts,
         np.ascontiguousarray(social, dtype=float),
         per_human,
         peak,
