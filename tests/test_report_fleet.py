@@ -65,3 +65,20 @@ def test_fleet_sizes_that_differ_in_their_tasks_too_get_no_fleet_figure(tmp_path
     summary = build_report(out)
     assert summary.ok == summary.runs == 4
     assert not any("fleet" in f for f in summary.files)
+
+
+def test_the_fleet_figure_reads_mission_time_from_finished_runs_only() -> None:
+    """A run stopped on a deadlock at 80 s did 1 task of 4: its mission time is not a fast
+    mission, so M2 reads the finished run only; the share of tasks done reads both."""
+    from desmrta.report.figures import DONE, fleet_values
+
+    tasks = [{"done": True}] * 4
+    finished = {"finished": True, "metrics": {"M2": 500.0, "M3": 10.0}, "tasks": tasks}
+    stuck = {
+        "finished": False,
+        "metrics": {"M2": 80.0, "M3": 2.0},
+        "tasks": [{"done": True}] + [{"done": False}] * 3,
+    }
+    assert fleet_values("M2", [finished, stuck]) == [500.0]
+    assert fleet_values("M3", [finished, stuck]) == [10.0, 2.0]
+    assert fleet_values(DONE, [finished, stuck]) == [100.0, 25.0]

@@ -21,7 +21,7 @@ from desmrta.study.journal import MANIFEST, latest_rows, read_rows
 MAPS = "Paths and task timelines (cf. the paper's Figs. 2–4, 6 and 9)"
 BOXES = "Metrics per code (cf. the paper's Figs. 5 and 8)"
 RISKS = "Risk over time per robot and task (cf. Fig. 7)"
-FLEET = "Mission time and social cost against fleet size, per crowd level"
+FLEET = "Tasks done, mission time and social cost against fleet size, per crowd level"
 #: the files of the report, linked from the page
 FILES = ("table.md", "table.csv", "comparisons.md", "comparisons.csv", "runs.csv")
 

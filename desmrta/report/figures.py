@@ -109,8 +109,26 @@ def boxplots(
     return save(fig, png)
 
 
-#: the fleet figure's panels: mission time, then the social cost (the paper's M2 and M3)
+#: the fleet figure's panels after tasks done: mission time, then the social cost (the
+#: paper's M2 and M3)
 FLEET_METRICS = ("M2", "M3")
+#: the first panel: the share of the mission's tasks a fleet got done
+DONE = "tasks done [%]"
+
+
+def fleet_values(panel: str, runs: Sequence[Mapping[str, Any]]) -> list[float]:
+    """The values a fleet figure's panel reads from ``runs``: the share of tasks done, M2
+    of the finished runs only (a run stopped on a deadlock ends early, which is not a fast
+    mission), any other metric of every run that has it."""
+    if panel == DONE:
+        return [_done(r) for r in runs]
+    vals = (r["metrics"].get(panel) for r in runs if panel != "M2" or r.get("finished"))
+    return [float(v) for v in vals if v is not None]
+
+
+def _done(r: Mapping[str, Any]) -> float:
+    tasks = r.get("tasks") or []
+    return 100.0 * sum(bool(t.get("done")) for t in tasks) / max(len(tasks), 1)
 
 
 def fleet_plot(
@@ -120,17 +138,20 @@ def fleet_plot(
     png: Path,
     codes: Codes,
 ) -> list[Path]:
-    """The figure a hospital planner wants: per metric, its median (and interquartile
-    range) against the number of robots, one line per crowd level (``people``) and code."""
+    """The figure a hospital planner wants: the share of tasks done, then per metric its
+    median (and interquartile range) against the number of robots, one line per crowd
+    level (``people``) and code. Mission time is read from finished runs only (a run that
+    stopped on a deadlock ends early, which is not a fast mission); a hollow marker is a
+    fleet size at which some run did not finish."""
     plt = _plt()
-    names = [m for m in FLEET_METRICS if m in labels]
+    names = [DONE, *(m for m in FLEET_METRICS if m in labels)]
     series: dict[tuple[int, str], dict[int, list[Mapping[str, Any]]]] = defaultdict(
         lambda: defaultdict(list)
     )
     for r in rows:
         key = (int(r.get("people", 0)), codes.code(r["strategy"], r["perception"]))
         series[key][len(r["robots"])].append(r)
-    fig_w, fig_h = 5.2 * len(names), 4.4
+    fig_w, fig_h = 4.6 * len(names), 4.4
     fig, axes = plt.subplots(1, len(names), figsize=(fig_w, fig_h), squeeze=False, dpi=DPI)
     colours = plt.get_cmap("tab10")
     crowds = sorted({k[0] for k in series})
@@ -139,29 +160,33 @@ def fleet_plot(
     for ax, m in zip(axes[0], names, strict=True):
         for (people, c), by_size in sorted(series.items()):
             sizes = sorted(by_size)
-            vals = [
-                [v for v in (r["metrics"].get(m) for r in by_size[n]) if v is not None]
-                for n in sizes
-            ]
+            vals = [fleet_values(m, by_size[n]) for n in sizes]
             keep = [k for k, v in enumerate(vals) if v]
             if not keep:
                 continue
             xs = [sizes[k] for k in keep]
             q = np.array([np.percentile(vals[k], (25, 50, 75)) for k in keep])
             colour = colours(crowds.index(people) % 10)
-            ax.plot(xs, q[:, 1], marker="o", color=colour, ls=styles.get(c, "-"),
+            ax.plot(xs, q[:, 1], color=colour, ls=styles.get(c, "-"),
                     label=f"{people} people, {c}")  # fmt: skip
+            whole = np.array([all(r.get("finished") for r in by_size[sizes[k]]) for k in keep])
+            for full, face in ((True, colour), (False, "none")):
+                pick = whole == full
+                if pick.any():
+                    ax.scatter(np.asarray(xs)[pick], q[pick, 1], marker="o", s=30,
+                               edgecolors=colour, facecolors=face, zorder=3)  # fmt: skip
             ax.fill_between(xs, q[:, 0], q[:, 2], color=colour, alpha=0.12)
         ax.set_xscale("log", base=2)
         ax.set_xticks(sorted({n for s in series.values() for n in s}))
         ax.get_xaxis().set_major_formatter(plt.matplotlib.ticker.ScalarFormatter())
         ax.set_xlabel("robots")
-        ax.set_title(_wrap(labels[m]))
+        title_m = DONE if m == DONE else labels[m] + (" (finished runs)" if m == "M2" else "")
+        ax.set_title(_wrap(title_m))
         ax.locator_params(axis="y", nbins=YTICKS)
     handles, names_ = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names_, loc="upper right", ncols=min(len(names_), 3))
-    fig.suptitle(f"{title}: {len(rows)} runs (median, band: interquartile range)", x=0.02,
-                 ha="left")  # fmt: skip
+    fig.suptitle(f"{title}: {len(rows)} runs (median, band: interquartile range; hollow: "
+                 "some run unfinished)", x=0.02, ha="left")  # fmt: skip
     inches(fig, fig_w, fig_h, left=0.8, right=0.15, top=0.95, bottom=0.6, gap_h=0.9)
     return save(fig, png)
 
