@@ -388,6 +388,7 @@ def _corridor_dwa(params: DWAParams) -> Any:
         (0.1, 0.3, 0.1),  # driving: the window lies above the floor anyway
         (0.3, 0.0, 0.1),  # above what one period reaches from rest: the window's edge
         (0.3, 0.05, 0.1),
+        (0.1, 0.15, 0.1),  # braking hard from 0.15 m/s is a creep of 0.05: candidate 0 stays
     ],
 )
 def test_dwa_min_speed_samples_no_creep(min_speed: float, robot_vx: float, floor: float) -> None:
@@ -403,8 +404,14 @@ def test_dwa_min_speed_samples_no_creep(min_speed: float, robot_vx: float, floor
         1.0, "r", xy, np.array([robot_vx, 0.0]), 0.5, "end", path, none, none, tracker, 0.1
     )
     vel = dwa._candidates(view, 0.5)
+    # candidate 0 is the hardest braking the window allows, whatever its speed
+    np.testing.assert_allclose(vel[0], [max(robot_vx - 0.1, 0.0), 0.0], atol=1e-12)
     speed = np.hypot(vel[1:, 0], vel[1:, 1])
     assert ((speed < 1e-3) | (speed >= floor - 1e-9)).all()
+    # near the goal the floor is never above the speed the robot may still drive
+    near = dwa._candidates(view, 0.06)
+    slow = np.hypot(near[1:, 0], near[1:, 1])
+    assert (slow <= 0.06 + 1e-9).all() and (slow >= 0.06 - 1e-9).any()
     if floor > 0:
         # without the floor the window holds creeps, unless the robot is driving fast
         full = _corridor_dwa(DWAParams(min_speed_mps=0.0))._candidates(view, 0.5)

@@ -68,17 +68,19 @@ def test_fleet_sizes_that_differ_in_their_tasks_too_get_no_fleet_figure(tmp_path
 
 
 def test_the_fleet_figure_reads_mission_time_from_finished_runs_only() -> None:
-    """A run stopped on a deadlock at 80 s did 1 task of 4: its mission time is not a fast
-    mission, so M2 reads the finished run only; the share of tasks done reads both."""
+    """A run stopped on a deadlock at 80 s did 1 task of 4: its mission time and its social
+    cost, summed over a short run, are not a fast or gentle mission, so M2 and M3 read the
+    finished run only; M5 (a smallest distance) and the share of tasks done read both."""
     from desmrta.report.figures import DONE, fleet_values
 
     tasks = [{"done": True}] * 4
-    finished = {"finished": True, "metrics": {"M2": 500.0, "M3": 10.0}, "tasks": tasks}
+    finished = {"finished": True, "metrics": {"M2": 500.0, "M3": 10.0, "M5": 0.7}, "tasks": tasks}
     stuck = {
         "finished": False,
-        "metrics": {"M2": 80.0, "M3": 2.0},
+        "metrics": {"M2": 80.0, "M3": 2.0, "M5": 0.4},
         "tasks": [{"done": True}] + [{"done": False}] * 3,
     }
     assert fleet_values("M2", [finished, stuck]) == [500.0]
-    assert fleet_values("M3", [finished, stuck]) == [10.0, 2.0]
+    assert fleet_values("M3", [finished, stuck]) == [10.0]
+    assert fleet_values("M5", [finished, stuck]) == [0.7, 0.4]
     assert fleet_values(DONE, [finished, stuck]) == [100.0, 25.0]

@@ -6,11 +6,17 @@ re-runs the run with a 0.05 s pose trace and reads, at the closest approach of a
 robot: the robot's speed then and 1 s before, the person's speed, where she was seen from
 (the bearing of the person from the robot's direction of travel) and where she walked
 (the angle between her velocity and the line from her to the robot: 0° straight at it),
+beside the record's M5 (from the run's 32 ms metric samples; the trace's 0.05 s samples
+and its test of motion, a position that changes before the next sample, can differ by
+a few centimetres),
 and a reason read off those by fixed rules (below). The rules describe; they do not
 judge the model.
 
     python tools/closest_approach.py runs/paper-fmm-dwa [--scenario NAME ...]
         [--set KEY=VALUE ...]
+
+The re-runs take the study's own overrides from its manifest (``set``), and stop (exit 2)
+if a re-run's M5 is not its journal row's.
 
 Prints a Markdown table on stdout.
 """
@@ -24,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rerun import code, ok_rows, rerun
+from study_rows import code, ok_rows, rerun
 
 RADII_M = 0.325 + 0.25
 
@@ -95,30 +101,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("study", type=Path, help="a study folder (its runs.jsonl)")
     ap.add_argument("--scenario", action="append", default=[], help="only these scenarios")
     ap.add_argument("--below", type=float, default=RADII_M, help="M5 bound [m]")
-    ap.add_argument("--set", dest="sets", action="append", default=[], help="KEY=VALUE")
+    ap.add_argument(
+        "--set", dest="sets", action="append", default=[], help="KEY=VALUE beyond the study's"
+    )
     args = ap.parse_args(argv)
+    all_rows, study_sets = ok_rows(args.study)
+    sets = [*study_sets, *args.sets]
     rows = [
         r
-        for r in ok_rows(args.study)
+        for r in all_rows
         if (not args.scenario or r["scenario"] in args.scenario)
         and r["metrics"].get("M5") is not None
         and r["metrics"]["M5"] < args.below
     ]
     print(
-        "| scenario | code | seed | M5 [m] | t [s] | robot, person | robot [m/s] now / 1 s "
-        "before | person [m/s] | bearing [°] | her way to the robot [°] | reason |"
+        "| scenario | code | seed | record M5 [m] | trace closest [m] | t [s] | robot, person "
+        "| robot [m/s] now / 1 s before | person [m/s] | bearing [°] | her way to the robot [°] "
+        "| reason |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        out = rerun(r, args.sets)
+        out = rerun(r, sets)
         c = closest(out.trace)
         cd = code(r)
         if c is None:
-            print(f"| {r['scenario']} | {cd} | {r['seed']} | {r['metrics']['M5']:.2f} | – |")
+            print(f"| {r['scenario']} | {cd} | {r['seed']} | {r['metrics']['M5']:.3f} | – |")
             continue
         why = reason(c["robot_mps"], c["robot_before_mps"], c["person_mps"], c["bearing"])
         print(
-            f"| {r['scenario']} | {cd} | {r['seed']} | {c['d']:.2f} | {c['t']:.2f} | "
+            f"| {r['scenario']} | {cd} | {r['seed']} | {r['metrics']['M5']:.3f} | {c['d']:.3f} "
+            f"| {c['t']:.2f} | "
             f"{c['robot']}, {c['human']} | {c['robot_mps']:.2f} / {c['robot_before_mps']:.2f} | "
             f"{c['person_mps']:.2f} | {c['bearing']:.0f} | {c['towards']:.0f} | {why} |",
             flush=True,

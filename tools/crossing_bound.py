@@ -11,9 +11,9 @@ that leaves the line (towards the wall she turns at) or changes speed can do bet
 that does not time its crossing does worse.
 
     python tools/crossing_bound.py runs/paper-fmm-dwa [--scenario "IPOL A-3-1-5"]
-        [--set KEY=VALUE ...]
 
-``--set`` repeats the study's own overrides (its ``set``) for the re-runs. Prints Markdown
+The re-runs take the study's own overrides from its manifest (``set``; ``--set`` adds
+more) and stop (exit 2) if a re-run's M5 is not its journal row's. Prints Markdown
 on stdout: per run, then per cell the median M5 beside the median bound.
 """
 
@@ -28,10 +28,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rerun import code, ok_rows, rerun
+from study_rows import code, ok_rows, rerun
 
 from desmrta.api import prepare
 
+#: the sum of the robot's and a person's radii [m] (issue 13's M5 criterion)
+RADII_M = 0.325 + 0.25
 #: time grid of the bound's search: ±6 s around the crossing, 5 ms apart
 _T = np.linspace(-6.0, 6.0, 2401)
 
@@ -66,12 +68,18 @@ def _crossings(
         xy = np.array([p["robots"][robot] for p in poses])
         side = (xy - a) @ n
         along = (xy - a) @ u
-        for i in np.flatnonzero(side[:-1] * side[1:] < 0):
-            step = xy[i + 1] - xy[i]
-            if not 0.0 <= along[i] <= float(np.linalg.norm(b - a)):
+        # from one side to the other (a sample on the line counts with the next one off it)
+        for i in np.flatnonzero((side[:-1] != 0) & (side[:-1] * side[1:] <= 0)):
+            j = i + 1 if side[i + 1] != 0 or i + 2 >= len(side) else i + 2
+            if side[i] * side[j] >= 0:
+                continue  # touched the line and went back
+            step = xy[j] - xy[i]
+            w = side[i] / (side[i] - side[j])  # where between the two samples it crossed
+            at = float(along[i] + w * (along[j] - along[i]))
+            if not 0.0 <= at <= float(np.linalg.norm(b - a)):
                 continue
             angle = math.atan2(abs(float(step @ n)), float(step @ u))
-            out.append((robot, float(along[i]), angle))
+            out.append((robot, at, angle))
     return out
 
 
@@ -79,13 +87,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("study", type=Path, help="a study folder (its runs.jsonl)")
     ap.add_argument("--scenario", default="IPOL A-3-1-5", help="scenario name to read")
-    ap.add_argument("--set", dest="sets", action="append", default=[], help="KEY=VALUE")
+    ap.add_argument(
+        "--set", dest="sets", action="append", default=[], help="KEY=VALUE beyond the study's"
+    )
     args = ap.parse_args(argv)
-    rows = [r for r in ok_rows(args.study) if r["scenario"] == args.scenario]
+    all_rows, study_sets = ok_rows(args.study)
+    sets = [*study_sets, *args.sets]
+    rows = [r for r in all_rows if r["scenario"] == args.scenario]
     if not rows:
         print(f"error: {args.study}: no ok run of scenario {args.scenario!r}", file=sys.stderr)
         return 2
-    scenario, _ = prepare(rows[0]["scenario_file"], overrides=args.sets)
+    scenario, _ = prepare(rows[0]["scenario_file"], overrides=sets)
     walkers = [h for h in scenario.spec.humans if h.dynamics == "A" and len(h.route) == 2]
     if len(scenario.spec.humans) != 1 or not walkers:
         print(f"error: {args.scenario}: not one back-and-forth walker", file=sys.stderr)
@@ -101,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     cells: dict[str, list[tuple[float, float]]] = defaultdict(list)
     for r in rows:
-        out = rerun(r, args.sets)
+        out = rerun(r, sets)
         poses = [e for e in out.trace if e["kind"] == "poses"]
         her = np.array([p["humans"][walker.id] for p in poses], dtype=float)
         t = np.array([p["t"] for p in poses])
@@ -115,16 +127,21 @@ def main(argv: list[str] | None = None) -> int:
         bound = min(bounds) if bounds else math.inf
         cells[cd].append((m5 if m5 is not None else math.inf, bound))
         where = ", ".join(f"{rb} {at:.2f}" for rb, at, _ in crossings) or "none"
-        print(f"| {cd} | {r['seed']} | {m5:.2f} | {speed:.2f} | {where} | {bound:.2f} |")
+        shown = "–" if m5 is None else f"{m5:.3f}"
+        print(f"| {cd} | {r['seed']} | {shown} | {speed:.2f} | {where} | {bound:.3f} |")
     print()
-    print("| code | median M5 [m] | median bound [m] | runs with bound < 0.575 m |")
-    print("|---|---|---|---|")
+    print(
+        f"| code | median M5 [m] | median bound [m] | runs with bound < {RADII_M:.3f} m "
+        "| runs with M5 above the bound |"
+    )
+    print("|---|---|---|---|---|")
     for cell, vals in cells.items():
         m5s, bs = zip(*vals, strict=True)
-        below = sum(x < 0.575 for x in bs)
+        below = sum(x < RADII_M for x in bs)
+        beat = sum(a > b for a, b in zip(m5s, bs, strict=True))
         print(
             f"| {cell} | {statistics.median(m5s):.2f} | {statistics.median(bs):.2f} "
-            f"| {below} of {len(bs)} |"
+            f"| {below} of {len(bs)} | {beat} of {len(bs)} |"
         )
     return 0
 

@@ -492,14 +492,17 @@ def navigation(
         if fmm is not None:
             row += f" {medians(fmm, name)} |"
         below = [
-            sum((r["metrics"].get("M5") or 1e9) < RADII_M for r in dwa.get((name, k, ""), []))
+            sum(
+                r["metrics"].get("M5") is not None and r["metrics"]["M5"] < RADII_M
+                for r in dwa.get((name, k, ""), [])
+            )
             for k in order
         ]
         rs = [r for k in order for r in dwa.get((name, k, ""), [])]
         healthy = sum(
-            r["invariants"].get("unique_owner", True)
-            and r["invariants"].get("no_duplicate_execution", True)
-            and r["invariants"].get("no_lost_task", True)
+            r["invariants"].get("unique_owner", False)
+            and r["invariants"].get("no_duplicate_execution", False)
+            and r["invariants"].get("no_lost_task", False)
             and not r["invariants"].get("deadlock")
             and not r["invariants"].get("livelock")
             for r in rs

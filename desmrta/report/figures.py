@@ -116,13 +116,19 @@ FLEET_METRICS = ("M2", "M3")
 DONE = "tasks done [%]"
 
 
+#: metrics that add up over a run (distance, mission time, social cost, steps in a social
+#: area): a run stopped early has less of them, which is not a better fleet
+SUMMED = ("M1", "M2", "M3", "M4")
+
+
 def fleet_values(panel: str, runs: Sequence[Mapping[str, Any]]) -> list[float]:
-    """The values a fleet figure's panel reads from ``runs``: the share of tasks done, M2
-    of the finished runs only (a run stopped on a deadlock ends early, which is not a fast
-    mission), any other metric of every run that has it."""
+    """The values a fleet figure's panel reads from ``runs``: the share of tasks done of
+    every run; a metric that adds up over a run (:data:`SUMMED`) of the finished runs only
+    (a run stopped on a deadlock at 80 s is not a fast or a gentle mission); any other
+    metric of every run that has it."""
     if panel == DONE:
-        return [_done(r) for r in runs]
-    vals = (r["metrics"].get(panel) for r in runs if panel != "M2" or r.get("finished"))
+        return [_done(r) for r in runs if r.get("tasks")]  # a record without tasks: none
+    vals = (r["metrics"].get(panel) for r in runs if panel not in SUMMED or r.get("finished"))
     return [float(v) for v in vals if v is not None]
 
 
@@ -140,9 +146,9 @@ def fleet_plot(
 ) -> list[Path]:
     """The figure a hospital planner wants: the share of tasks done, then per metric its
     median (and interquartile range) against the number of robots, one line per crowd
-    level (``people``) and code. Mission time is read from finished runs only (a run that
-    stopped on a deadlock ends early, which is not a fast mission); a hollow marker is a
-    fleet size at which some run did not finish."""
+    level (``people``) and code. Mission time and social cost are read from finished runs
+    only (:func:`fleet_values`); a hollow marker is a fleet size at which some run did not
+    finish."""
     plt = _plt()
     names = [DONE, *(m for m in FLEET_METRICS if m in labels)]
     series: dict[tuple[int, str], dict[int, list[Mapping[str, Any]]]] = defaultdict(
@@ -180,7 +186,7 @@ def fleet_plot(
         ax.set_xticks(sorted({n for s in series.values() for n in s}))
         ax.get_xaxis().set_major_formatter(plt.matplotlib.ticker.ScalarFormatter())
         ax.set_xlabel("robots")
-        title_m = DONE if m == DONE else labels[m] + (" (finished runs)" if m == "M2" else "")
+        title_m = DONE if m == DONE else labels[m] + (" (finished runs)" if m in SUMMED else "")
         ax.set_title(_wrap(title_m))
         ax.locator_params(axis="y", nbins=YTICKS)
     handles, names_ = axes[0, 0].get_legend_handles_labels()
