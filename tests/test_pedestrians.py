@@ -66,6 +66,13 @@ def test_a_person_off_their_leg_who_cannot_see_its_end_goes_back_to_where_they_l
     assert crowd._in_sight(np.array([[3.0, 2.5]]), [end]) == [end]  # off it, in sight
     assert crowd._in_sight(np.array([[2.0, 3.0]]), [end]) == [(3.0, 2.5)]
     assert crowd._in_sight(np.array([[2.0, 3.0]]), [None]) == [None]  # standing
+    # a new leg forgets where the last one's end was seen: the way back starts at (3, 1)
+    walk = crowd._walks[0]
+    walk.legs, walk.j, walk.step = walk.legs + 1, 0, -1
+    back = (1.0, 1.0)
+    assert crowd._in_sight(np.array([[2.0, 3.0]]), [back]) == [(3.0, 1.0)]  # not (3.0, 2.5)
+    assert crowd._in_sight(np.array([[1.5, 3.0]]), [back]) == [back]  # in sight again
+    assert crowd._in_sight(np.array([[2.5, 3.0]]), [back]) == [(1.5, 3.0)]
 
 
 def _clearances(path: Path, seed: int) -> tuple[dict, float, float]:
