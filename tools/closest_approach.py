@@ -30,9 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from study_rows import code, ok_rows, rerun
-
-RADII_M = 0.325 + 0.25
+from study_rows import RADII_M, code, ok_rows, rerun
 
 
 def reason(robot_mps: float, robot_before_mps: float, person_mps: float, bearing: float) -> str:
@@ -54,10 +52,10 @@ def closest(trace: list[dict[str, Any]]) -> dict[str, Any] | None:
         a, b, c = poses[i - 1], poses[i], poses[i + 1]
         dt = c["t"] - a["t"]
         for rid, xy in b["robots"].items():
-            v = (np.subtract(c["robots"][rid], a["robots"][rid])) / dt
             if c["robots"][rid] == xy:
                 continue  # at rest from here on: M5 does not count it (as the metric's
                 # moving flag, which holds from each motion command to the next)
+            v = (np.subtract(c["robots"][rid], a["robots"][rid])) / dt
             for hid, hxy in b["humans"].items():
                 if hxy is None or not np.isfinite(hxy).all():
                     continue

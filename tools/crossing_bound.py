@@ -28,12 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from study_rows import code, ok_rows, rerun
+from study_rows import RADII_M, code, ok_rows, rerun
 
 from desmrta.api import prepare
 
-#: the sum of the robot's and a person's radii [m] (issue 13's M5 criterion)
-RADII_M = 0.325 + 0.25
 #: time grid of the bound's search: ±6 s around the crossing, 5 ms apart
 _T = np.linspace(-6.0, 6.0, 2401)
 

@@ -121,6 +121,8 @@ PAPER: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
     },
 }
 METRICS = ("M1", "M2", "M3", "M4", "M5")
+#: issue 13's M5 criterion: the sum of the robot's and a person's radii [m]
+RADII_M = 0.325 + 0.25
 SOCIAL = ("M3", "M4", "M5")
 CODES = {
     ("non-adaptive", "global"): "NG",
@@ -245,18 +247,21 @@ def rebids(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+def holds(r: dict[str, Any]) -> bool:
+    """Whether a run held every invariant (a flag the record lacks does not hold)."""
+    inv = r["invariants"]
+    good = ("unique_owner", "no_duplicate_execution", "no_lost_task")
+    return all(inv.get(k) is True for k in good) and not any(
+        inv.get(k) is True for k in ("deadlock", "livelock")
+    )
+
+
 def health(directory: Path) -> str:
     """How many runs finished, and how many held every invariant (SPEC §7, docs/reliability)."""
     every = load(directory, ok_only=False)
     ok = [r for r in every if r.get("status") == "ok"]
     finished = sum(bool(r["finished"]) for r in ok)
-    good = {"unique_owner": True, "no_duplicate_execution": True, "no_lost_task": True}
-    bad = {"deadlock": True, "livelock": True}
-    holding = sum(
-        all(r["invariants"].get(k) is v for k, v in good.items())
-        and not any(r["invariants"].get(k) is v for k, v in bad.items())
-        for r in ok
-    )
+    holding = sum(holds(r) for r in ok)
     return (
         f"Runs: {len(every)} in the journal, {len(ok)} ok, {finished} finished every task, "
         f"{holding} with every invariant holding."
@@ -465,10 +470,6 @@ def reactive(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
-#: issue 13's M5 criterion: the sum of the robot's and a person's radii [m]
-RADII_M = 0.325 + 0.25
-
-
 def navigation(
     dwa: dict[tuple[str, str, str], list[dict[str, Any]]],
     fmm: dict[tuple[str, str, str], list[dict[str, Any]]] | None,
@@ -499,14 +500,7 @@ def navigation(
             for k in order
         ]
         rs = [r for k in order for r in dwa.get((name, k, ""), [])]
-        healthy = sum(
-            r["invariants"].get("unique_owner", False)
-            and r["invariants"].get("no_duplicate_execution", False)
-            and r["invariants"].get("no_lost_task", False)
-            and not r["invariants"].get("deadlock")
-            and not r["invariants"].get("livelock")
-            for r in rs
-        )
+        healthy = sum(holds(r) for r in rs)
         done = sum(bool(r.get("finished")) for r in rs)
         counts = ", ".join(map(str, below))
         row += f" {medians(dwa, name)} | {counts} | {done} / {healthy} of {len(rs)} |"

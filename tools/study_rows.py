@@ -10,8 +10,12 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from reproduction import CODES, RADII_M
+
 from desmrta.api import run_scenario
 from desmrta.sim.results import RunOutcome
+
+__all__ = ["RADII_M", "code", "ok_rows", "rerun"]
 
 
 def ok_rows(study: Path) -> tuple[list[dict[str, Any]], list[str]]:
@@ -51,5 +55,6 @@ def rerun(row: dict[str, Any], sets: Iterable[str], pose_step_s: float = 0.05) -
 
 
 def code(row: dict[str, Any]) -> str:
-    """The paper's code of a row's strategy and perception (NG, NL, AG, AL)."""
-    return row["strategy"][0].upper() + ("G" if row["perception"] == "global" else "L")
+    """The paper's code of a row's strategy and perception (NG, NL, AG, AL), as the
+    reproduction tables name it."""
+    return CODES.get((row["strategy"], row["perception"]), f"{row['strategy']}/{row['perception']}")
