@@ -484,7 +484,9 @@ def _reference_cells(grid: OccupancyGrid, polylines: list[np.ndarray]) -> dict:
     for tid, poly in enumerate(polylines):
         for i in range(len(poly) - 1):
             a, b = poly[i], poly[i + 1]
-            n = max(1, int(math.hypot(*(b - a)) / res) + 1)
+            # np.hypot, not math.hypot: the two differ in the last bit, and a segment one
+            # cell long then gets one sample here and two in the index (or the reverse)
+            n = max(1, int(float(np.hypot(*(b - a))) / res) + 1)
             for k in range(n):
                 p = a + (k / n) * (b - a)
                 rc = (int((p[1] - grid.origin[1]) / res), int((p[0] - grid.origin[0]) / res))
