@@ -67,6 +67,38 @@ def test_a_run_where_nobody_can_move_on_is_still_a_deadlock() -> None:
     assert o.record["sim_time_s"] < 20
 
 
+@pytest.mark.parametrize(
+    ("limit_s", "window_s", "livelock"),
+    [
+        (30.0, 60.0, False),  # tasks done up to the horizon: too short a run, no livelock
+        (28.0, 3.0, True),  # the last task done 3.5 s before the horizon: a stalled mission
+    ],
+)
+def test_the_horizon_with_tasks_open_is_a_livelock_only_when_the_mission_stalled(
+    limit_s: float, window_s: float, livelock: bool
+) -> None:
+    o = _run(
+        IPOL5,
+        "non-adaptive",
+        0,
+        f"time_limit_s={limit_s}",
+        f"invariants.deadlock_window_s={window_s}",
+    )
+    inv, details = o.record["invariants"], o.record["invariant_details"]
+    assert not o.record["finished"] and not inv["no_lost_task"] and not inv["deadlock"]
+    assert inv["livelock"] is livelock
+    assert details["horizon_reached"] is True
+    done = [t["completed_at_s"] for t in o.record["tasks"] if t["done"]]
+    assert details["last_task_done_s"] == round(max(done), 3)
+    assert (limit_s - details["last_task_done_s"] >= window_s) is livelock
+
+
+def test_a_finished_run_did_not_reach_its_horizon() -> None:
+    o = _run(R2, "non-adaptive", 0)
+    assert o.record["finished"]
+    assert o.record["invariant_details"]["horizon_reached"] is False
+
+
 # -- partitions ----------------------------------------------------------------------------------
 
 PARTITION = 'faults.partitions=[{groups=[["robot1"], ["robot2", "robot3"]], from_s=5, to_s=25}]'

@@ -11,7 +11,12 @@
 - ``deadlock``: tasks are open, no robot is executing a plan, and no living robot has
   moved for ``invariants.deadlock_window_s``; the run stops and reports who waits for what;
 - ``livelock``: the run reached its simulated horizon with tasks open while robots were
-  still active, or its computation passed the wall-clock guard ``invariants.wall_limit_s``.
+  still active and no task had been done for ``invariants.deadlock_window_s`` (robots
+  busy, mission stalled), or its computation passed the wall-clock guard
+  ``invariants.wall_limit_s``. A run still doing tasks when the horizon came is not a
+  livelock but too short or too small a fleet: it fails ``no_lost_task`` and its details
+  say ``horizon_reached`` and when the last task was done (a fleet-sizing study's runs
+  with too few robots end this way).
 """
 
 from __future__ import annotations
@@ -172,12 +177,19 @@ def report(run: InvariantRun, mon: Monitor, end: float) -> dict[str, Any]:
         if all(run.navigator.distance(t, r.position(end)) == float("inf") for r in living)
     ]
     hit_limit = bool(open_tasks) and mon.deadlock is None and not mon.wall_tripped
+    done_at = [t.done_at for t in tasks.values() if t.done_at is not None]
+    last_done = max(done_at) if done_at else None
+    # a stalled mission: nothing done for a deadlock window before the horizon (from the
+    # start of the run if nothing was ever done)
+    stalled = end - (last_done if last_done is not None else 0.0) >= (
+        run.spec.invariants.deadlock_window_s
+    )
     flags = {
         "unique_owner": not mon.violations,
         "no_duplicate_execution": run.mission.duplicate_executions == 0,
         "no_lost_task": all(t in infeasible for t in open_tasks),
         "deadlock": mon.deadlock is not None,
-        "livelock": mon.wall_tripped or (hit_limit and bool(living)),
+        "livelock": mon.wall_tripped or (hit_limit and bool(living) and stalled),
     }
     details = {
         "grace_s": round(mon.grace, 4),
@@ -186,5 +198,7 @@ def report(run: InvariantRun, mon: Monitor, end: float) -> dict[str, Any]:
         "infeasible_tasks": infeasible,
         "deadlock": mon.deadlock,
         "wall_limit_tripped": mon.wall_tripped,
+        "horizon_reached": hit_limit,
+        "last_task_done_s": None if last_done is None else round(last_done, 3),
     }
     return {"invariants": flags, "invariant_details": details}
