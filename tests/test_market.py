@@ -431,6 +431,38 @@ def test_a_rebid_draws_no_request_from_a_robot_that_cannot_do_better() -> None:
     assert team.take("request") == []
 
 
+def test_a_rebid_a_robot_cannot_win_by_distance_is_not_risk_evaluated_until_asked(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """r1 (9 m from t1) hears r2's rebid (6 m): distance alone rules out a request, so the
+    risk waits; asked for later in the same instant, the evaluation reads the tracks as
+    they were when the rebid came, as one made then would have."""
+    from desmrta.coordination import market as market_module
+
+    team = _team()
+    _sell_t1_to_r2(team)
+    m1, a1 = team["r1"]
+    m2, a2 = team["r2"]
+    team.now = 2.0
+    a1.tracker.update(1.9, ["h1"], np.array([[-2.0, 0.3]]))
+    then = Market("r1", plan=list(m1.plan)).evaluate(a1)  # no memo: the tracks of now
+    calls = []
+    real = market_module.path_risks
+    monkeypatch.setattr(
+        market_module, "path_risks", lambda *a, **k: calls.append(1) or real(*a, **k)
+    )
+    m2.rebid(a2, "t1")
+    team.pump("rebid")
+    assert team.take("request") == [] and calls == []
+    # the person is seen again in the same instant, elsewhere
+    a1.tracker.update(2.0, ["h1"], np.array([[-1.0, 0.0]]))
+    later = m1.evaluate(a1)
+    assert calls == [1]
+    assert later.gamma == then.gamma and later.gamma["t1"] > 0.0
+    assert Market("r1", plan=list(m1.plan)).evaluate(a1).gamma != then.gamma
+    assert m1.evaluate(a1) is later  # and it is this instant's evaluation from now on
+
+
 # -- time-outs -----------------------------------------------------------------------------
 
 

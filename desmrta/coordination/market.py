@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.coordination.plans import CostTable, best_plan
-from desmrta.coordination.records import Evaluation, PlanInfo, _Buying, _Selling
+from desmrta.coordination.records import Begun, Evaluation, PlanInfo, _Buying, _Selling
 from desmrta.coordination.risk import PathRisk, path_risks
 from desmrta.coordination.trades import ActiveCoordination
 from desmrta.interfaces import Agent, Message
@@ -67,17 +67,25 @@ class Market(ActiveCoordination):
     bid_log: dict[str, float] = field(default_factory=dict)
     _nid: itertools.count = field(default_factory=itertools.count)
     _between: dict[tuple[str, str], float] = field(default_factory=dict)
+    _deferred: Begun | None = None
     _unprofitable: list[str] = field(default_factory=list)
 
     # -- evaluation ---------------------------------------------------------------------
 
     def evaluate(self, agent: Agent) -> Evaluation:
         """Distance, risk γ, uncertainty σ and cost of every open task, from here and now."""
-        if self.last_eval is not None and self.last_eval.t == agent.now:
-            tasks_now = agent.open_tasks()
-            if tasks_now == self.last_eval.tasks:
-                return self.last_eval
-        tasks = agent.open_tasks()
+        begun = self.begin_evaluation(agent)
+        return begun if isinstance(begun, Evaluation) else self.finish_evaluation(agent, begun)
+
+    def begin_evaluation(self, agent: Agent) -> Evaluation | Begun:
+        """This instant's evaluation if it was made already; else its first half, the
+        distances and paths (what :meth:`cannot_win` needs), to be finished or deferred."""
+        now, tasks = agent.now, agent.open_tasks()
+        # an instant's evaluation, finished or deferred, holds for the instant unless tasks
+        # were done or added meanwhile
+        for made in (self.last_eval, self._deferred):
+            if made is not None and made.t == now and made.tasks == tasks:
+                return made
         here = agent.position()
         dist = {t: agent.distance(t, here) for t in tasks}
         tracker = agent.tracker
@@ -89,12 +97,39 @@ class Market(ActiveCoordination):
             near = sorted((t for t in reachable if t not in self.plan), key=lambda t: dist[t])
             keep = set(self.plan) | set(near[: max(0, limit - len(self.plan))])
             reachable = [t for t in reachable if t in keep]
+        paths = [agent.path(t) for t in reachable] if len(tracker) and reachable else []
+        times = [agent.waypoint_times(p) for p in paths]
+        return Begun(agent.now, tasks, dist, reachable, paths, times, tracker)
+
+    def cannot_win(self, agent: Agent, begun: Begun, task: str, cost: float) -> bool:
+        """Whether inserting ``task`` into this robot's plan costs at least ``cost`` (less
+        a rounding margin) by distance alone: risk only adds to a cost, so the evaluation's
+        risk cannot change the answer and need not be computed."""
+        table = CostTable(
+            begun.dist,
+            _Between(self, agent, begun.tasks),
+            dict.fromkeys(begun.tasks, 0.0),
+            agent.market.revenue,
+        )
+        plan_len, has_active = agent.market.max_plan_length, self.active is not None
+        return table.insertion(self.plan, task, plan_len, has_active) >= cost + 1e-6
+
+    def defer(self, begun: Begun) -> None:
+        """Keep ``begun`` unfinished: an evaluation asked for later in the same instant
+        finishes it, from the tracks as they were when it began (what this instant's
+        evaluation read before deferring existed)."""
+        begun.tracker = begun.tracker.snapshot()
+        self._deferred = begun
+
+    def finish_evaluation(self, agent: Agent, begun: Begun) -> Evaluation:
+        """The risk, σ and costs of an evaluation begun by :meth:`begin_evaluation`."""
+        self._deferred = None
+        tasks, dist, reachable = begun.tasks, begun.dist, begun.reachable
+        paths, times, tracker = begun.paths, begun.times, begun.tracker
         shape = agent.social_cost
         # one speed estimate per step: σ reads it, and the evaluation keeps it
         all_speeds = tracker.speeds()
-        if len(tracker) and reachable:
-            paths = [agent.path(t) for t in reachable]
-            times = [agent.waypoint_times(p) for p in paths]
+        if paths:
             social = shape.covariances(tracker.velocities())
             # σ reads the speed of the people whose motion is significant: a standing
             # person's estimated speed is filter noise, not motion (docs/model.md)
@@ -134,7 +169,7 @@ class Market(ActiveCoordination):
         table = CostTable(dist, _Between(self, agent, tasks), risk_cost, agent.market.revenue)
         direct = {t: dist[t] + risk_cost[t] for t in tasks}
         ev = Evaluation(
-            agent.now,
+            begun.t,
             tasks,
             dist,
             gamma,

@@ -6,9 +6,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from desmrta.coordination.plans import CostTable
-from desmrta.interfaces import BoolArray, FloatArray
+from desmrta.interfaces import BoolArray, FloatArray, TrackerView
 
-__all__ = ["Evaluation", "PlanInfo", "_Buying", "_Selling"]
+__all__ = ["Begun", "Evaluation", "PlanInfo", "_Buying", "_Selling"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,21 @@ class Evaluation:
     #: (tasks, people): whether each person impacts each task's path (reaches the costmap's
     #: cutoff at one waypoint in expectation)
     impacts: BoolArray
+
+
+@dataclass
+class Begun:
+    """The first half of an evaluation at ``t``: distances to the open tasks, and the
+    paths and arrival times of those whose risk it computes (``reachable``), with the
+    tracks the risk will read (a snapshot once the evaluation is deferred)."""
+
+    t: float
+    tasks: list[str]
+    dist: dict[str, float]
+    reachable: list[str]
+    paths: list[FloatArray]
+    times: list[FloatArray]
+    tracker: TrackerView
 
 
 @dataclass

@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 import math
 
-from desmrta.coordination.records import Evaluation, PlanInfo, _Buying, _Selling
+from desmrta.coordination.records import Begun, Evaluation, PlanInfo, _Buying, _Selling
 from desmrta.interfaces import Agent, Message
 
 
@@ -43,6 +43,18 @@ class ActiveCoordination:
         raise NotImplementedError
 
     def evaluate(self, agent: Agent) -> Evaluation:
+        raise NotImplementedError
+
+    def begin_evaluation(self, agent: Agent) -> Evaluation | Begun:
+        raise NotImplementedError
+
+    def cannot_win(self, agent: Agent, begun: Begun, task: str, cost: float) -> bool:
+        raise NotImplementedError
+
+    def defer(self, begun: Begun) -> None:
+        raise NotImplementedError
+
+    def finish_evaluation(self, agent: Agent, begun: Begun) -> Evaluation:
         raise NotImplementedError
 
     def holder(self, task: str) -> str | None:
@@ -296,9 +308,19 @@ class ActiveCoordination:
         task = p["task"]
         if self.buying is not None or task in self.plan or task in agent.known_done:
             return
-        ev = self.evaluate(agent)
-        if task not in ev.tasks:
+        begun = self.begin_evaluation(agent)
+        if task not in begun.tasks:
             return
+        if isinstance(begun, Begun):
+            # most of a fleet's robots are far from a rebid task: by distance alone they
+            # would not ask for it, so its risk evaluation waits (deferred, not dropped:
+            # one asked for later in this instant reads the tracks as they are now)
+            if self.cannot_win(agent, begun, task, float(p["cost"]) - 1e-9):
+                self.defer(begun)
+                return
+            ev = self.finish_evaluation(agent, begun)
+        else:
+            ev = begun
         mine = ev.table.insertion(
             self.plan, task, agent.market.max_plan_length, self.active is not None
         )

@@ -66,6 +66,11 @@ class TrackerView(Protocol):
         """Events since the last call: (t, "seen" | "lost", person id)."""
         ...
 
+    def snapshot(self) -> TrackerView:
+        """The tracks as they are now, for the queries above: later updates of this
+        tracker do not change it."""
+        ...
+
 
 class Agent(Protocol):
     """One robot as its strategy sees it: the only way a strategy acts on the run.

@@ -11,6 +11,7 @@ a late measurement gives the estimate a timely one would have.
 from __future__ import annotations
 
 import bisect
+import copy
 import functools
 import math
 from collections import deque
@@ -339,6 +340,16 @@ class Tracker:
         out = list(self.events)
         self.events.clear()
         return out
+
+    def snapshot(self) -> Tracker:
+        """The tracks as they are now, for queries (prediction, speeds, motion): updates
+        write into ``x``, ``p`` and ``t`` in place and append to ``ids``, so those are
+        copied; the rest is only read by the queries (or rebuilt, never changed in place)."""
+        snap = copy.copy(self)
+        snap.ids = list(self.ids)
+        snap.x, snap.p, snap.t = self.x.copy(), self.p.copy(), self.t.copy()
+        snap.first_seen = self.first_seen.copy()
+        return snap
 
 
 class FilterpyTracker(Tracker):
