@@ -55,7 +55,7 @@ def test_a_broadcast_delivers_what_one_send_per_teammate_delivers(
 
         env.process(talk())
         env.run(until=5.0)
-        runs.append((got, bus.sent, bus.lost))
+        runs.append((got, bus.sent, bus.lost, dict(bus.by_kind)))
     assert runs[0] == runs[1]
     assert runs[0][0], "something was delivered"
 

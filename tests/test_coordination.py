@@ -260,6 +260,37 @@ def test_conic_does_not_see_through_walls(walled_world: World) -> None:
     assert _sees(cone, (3.5, 3.99), 0.0, (6.5, 3.99)) == [False]
 
 
+@pytest.mark.parametrize("world_dir", ["aws-hospital", "ipol"])
+def test_line_of_sight_on_clipped_walls_is_line_of_sight_on_the_map(world_dir: str) -> None:
+    """Rays from random free places (a third of them on tile borders) to every point in
+    range: blocked by the walls clipped near the robot exactly when by the whole map."""
+    import shapely
+    from desmrta_builtins.perception import TILE_M, SightTiles
+
+    from desmrta.plugins import default_registries
+    from desmrta.scenario.load import load_world
+
+    root = Path(__file__).resolve().parents[1] / "worlds" / world_dir
+    world = load_world(root, default_registries(), file=None, field="--world")
+    tiles = SightTiles(world.obstacles, 4.0)
+    rng = np.random.default_rng(11)
+    x0, y0, x1, y1 = world.bounds
+    starts = rng.uniform((x0, y0), (x1, y1), (600, 2))
+    starts[::3] = np.round(starts[::3] / TILE_M) * TILE_M  # on a tile's corner or edge
+    starts = starts[shapely.contains_xy(world.free, starts[:, 0], starts[:, 1])]
+    blocked = 0
+    for xy in starts[:150]:
+        ang = rng.uniform(0.0, 2.0 * math.pi, 12)
+        length = rng.uniform(0.0, 4.0, 12)
+        ends = xy + length[:, None] * np.column_stack((np.cos(ang), np.sin(ang)))
+        rays = shapely.linestrings(np.stack([np.broadcast_to(xy, ends.shape), ends], axis=1))
+        whole = shapely.intersects(rays, world.obstacles)
+        near = shapely.intersects(rays, tiles.near(float(xy[0]), float(xy[1])))
+        assert np.array_equal(near, whole), xy
+        blocked += int(whole.sum())
+    assert 100 < blocked < 150 * 12 - 100  # both answers drawn often
+
+
 def test_conic_without_occlusion_sees_through_walls(walled_world: World) -> None:
     cone = ConicPerception().build(ConicParams(occlusion=False), walled_world)
     assert _sees(cone, (3.5, 2.0), 0.0, (6.5, 2.0), (4.5, 2.0)) == [True, True]

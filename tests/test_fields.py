@@ -120,6 +120,17 @@ def _min_wall_distance(world: World, waypoints: np.ndarray) -> tuple[float, floa
 # -- the grid ----------------------------------------------------------------------------
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-3.0, 13.0, allow_nan=False),
+    y=st.floats(-3.0, 9.0, allow_nan=False),
+)
+def test_one_point_s_cell_is_the_vectorised_cell_of(x: float, y: float) -> None:
+    grid = _cached_grid("pillar")  # 10 × 6 m: the draws reach 3 m beyond every side
+    row, col = grid.cell_of(np.array([[x, y]]))
+    assert grid.cell_of_point(x, y) == (int(row[0]), int(col[0]))
+
+
 def test_grid_marks_cells_by_clearance(room_grid: OccupancyGrid, tiny_world: World) -> None:
     assert room_grid.is_navigable((5.0, 3.0))
     assert room_grid.is_navigable((0.5, 0.5))  # 0.5 m from both walls

@@ -291,8 +291,7 @@ def _crossed(
 
 def _lowest_neighbour(f: DistanceField, x: float, y: float) -> tuple[float, float]:
     grid = f.grid
-    row, col = grid.cell_of(np.array([[x, y]]))
-    r, c = int(row[0]), int(col[0])
+    r, c = grid.cell_of_point(x, y)
     best = (f.values[r, c], r, c)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):

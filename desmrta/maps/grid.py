@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,14 @@ class OccupancyGrid:
         np.clip(col, 0, self.shape[1] - 1, out=col)
         return row, col
 
+    def cell_of_point(self, x: float, y: float) -> tuple[int, int]:
+        """:meth:`cell_of` for one point, in plain floats: the same arithmetic without
+        numpy's per-call cost (one point per path and per descent fallback)."""
+        rows, cols = self.free.shape
+        col = math.floor((x - self.origin[0]) / self.resolution_m)
+        row = math.floor((y - self.origin[1]) / self.resolution_m)
+        return min(max(row, 0), rows - 1), min(max(col, 0), cols - 1)
+
     @functools.cached_property
     def spare_m(self) -> NDArray[np.float64]:
         """Clearance beyond the inflation (how far a descent may step without risk)."""
@@ -67,8 +76,7 @@ class OccupancyGrid:
         return bool(self.navigable[int(r), int(c)])
 
     def clearance_at(self, xy: tuple[float, float]) -> float:
-        row, col = self.cell_of(np.array([xy]))
-        return float(self.clearance_m[row[0], col[0]])
+        return float(self.clearance_m[self.cell_of_point(float(xy[0]), float(xy[1]))])
 
 
 def rasterise(world: World, resolution_m: float, inflation_m: float) -> OccupancyGrid:

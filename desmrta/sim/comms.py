@@ -35,6 +35,12 @@ class MessageBus:
         self._inboxes: dict[str, Deliver] = {}
         self._last_arrival: dict[tuple[str, str], float] = {}
         self.dead: set[str] = set()
+        # nothing to draw for a copy: no loss, no partition, the fixed latency
+        self._certain = (
+            self.spec.loss_probability <= 0
+            and not self.faults.partitions
+            and self.faults.latency is None
+        )
         self.sent = 0
         self.lost = 0
         self.partitioned = 0
@@ -89,6 +95,16 @@ class MessageBus:
         the same order, so the deliveries are the ones R − 1 sends make.
         """
         if src in self.dead:
+            return
+        if self._certain:
+            # every copy arrives after the fixed latency, and _fate would draw nothing:
+            # the same messages and counts without a call per copy
+            now = self.env.now
+            msgs = [Message(kind, src, dst, now, payload) for dst in self._inboxes if dst != src]
+            if msgs:
+                self.sent += len(msgs)
+                self.by_kind[kind] = self.by_kind.get(kind, 0) + len(msgs)
+                self.env.process(_delivery(self.env, self.spec.latency_s, self, msgs))
             return
         groups: dict[float, list[Message]] = {}
         for dst in self._inboxes:

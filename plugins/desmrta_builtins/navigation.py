@@ -87,8 +87,7 @@ class FMMNavigator:
 
     def path(self, goal: str, xy: XY) -> FloatArray:
         start = self._snap(xy)
-        row, col = self.grid.cell_of(np.array([start]))
-        key = (goal, int(row[0]), int(col[0]))
+        key = (goal, *self.grid.cell_of_point(start[0], start[1]))
         cached = self._paths.get(key)
         if cached is None:
             trails = None
@@ -127,8 +126,7 @@ class FMMNavigator:
         """``xy`` itself if navigable, else the nearest navigable cell centre (rasterisation)."""
         if self.grid.is_navigable(xy):
             return (float(xy[0]), float(xy[1]))
-        row, col = self.grid.cell_of(np.array([xy]))
-        r0, c0 = int(row[0]), int(col[0])
+        r0, c0 = self.grid.cell_of_point(float(xy[0]), float(xy[1]))
         res = self.grid.resolution_m
         for radius in range(1, 6):
             rs = slice(max(0, r0 - radius), r0 + radius + 1)

@@ -42,11 +42,48 @@ class ConicParams:
     occlusion: bool = spec_field(True, doc="walls and obstacles block the line of sight")
 
 
+#: side of the squares line of sight clips the walls to [m]
+TILE_M = 2.0
+
+
+class SightTiles:
+    """The walls near each ``TILE_M`` square of the map, for line of sight.
+
+    A ray from a robot in a square to a person within ``range_m`` lies inside the square
+    grown by the range, where the walls clipped to the square grown by a little more are
+    the walls themselves (the clip only cuts edges at its border, metres away): its
+    intersection test is the same, on a few hundred vertices instead of the map's (the
+    hospital's 637 wall polygons have 17 074; about ten times faster per test). Squares
+    are clipped on first use, and a clip GEOS calls invalid is redone by an overlay.
+    """
+
+    def __init__(self, obstacles: Any, range_m: float):
+        self.obstacles = obstacles
+        self.grow_m = range_m + 0.5
+        self._tiles: dict[tuple[int, int], Any] = {}
+
+    def near(self, x: float, y: float) -> Any:
+        """The walls, clipped and prepared, for rays from ``(x, y)`` within the range."""
+        key = (math.floor(x / TILE_M), math.floor(y / TILE_M))
+        walls = self._tiles.get(key)
+        if walls is None:
+            g = self.grow_m
+            x0, y0 = key[0] * TILE_M - g, key[1] * TILE_M - g
+            x1, y1 = x0 + TILE_M + 2 * g, y0 + TILE_M + 2 * g
+            walls = shapely.clip_by_rect(self.obstacles, x0, y0, x1, y1)
+            if not shapely.is_valid(walls):
+                walls = shapely.intersection(self.obstacles, shapely.box(x0, y0, x1, y1))
+            shapely.prepare(walls)
+            self._tiles[key] = walls
+        return walls
+
+
 class ConicPerceiver:
     """People inside the cone and in line of sight.
 
     Range and field of view are tested first, vectorised; only the people who pass them
-    get a (vectorised, prepared-geometry) line-of-sight test against the walls.
+    get a (vectorised, prepared-geometry) line-of-sight test against the walls near the
+    robot (:class:`SightTiles`).
     """
 
     def __init__(self, params: ConicParams, world: World):
@@ -54,8 +91,7 @@ class ConicPerceiver:
         self.half_fov = math.radians(params.fov_deg) / 2.0
         self.cos_half = math.cos(self.half_fov)
         self.range2 = params.range_m**2
-        self.blockers = world.obstacles
-        shapely.prepare(self.blockers)
+        self.tiles = SightTiles(world.obstacles, params.range_m)
 
     def visible(self, xy: FloatArray, heading_rad: float, humans_xy: FloatArray) -> BoolArray:
         d = humans_xy - xy
@@ -72,7 +108,7 @@ class ConicPerceiver:
         coords[:, 0, :] = xy
         coords[:, 1, :] = humans_xy[idx]
         rays = shapely.linestrings(coords)
-        blocked = shapely.intersects(rays, self.blockers)
+        blocked = shapely.intersects(rays, self.tiles.near(float(xy[0]), float(xy[1])))
         mask[idx[blocked]] = False
         return mask
 
