@@ -262,6 +262,30 @@ def test_a_late_measurement_before_the_kept_history_refilters_from_the_checkpoin
     _close(late.x, timely.x)
 
 
+def test_late_measurements_after_the_window_slid_and_grew_refilter_as_timely_ones() -> None:
+    """Rings that wrapped (60 s at 10 Hz through a 3 s window) and grew (a burst of 40
+    measurements in 0.4 s for one person): a late measurement lands where a timely one
+    would have, in whatever ring slot, and gives the timely track, bit for bit."""
+    times = [0.1 * k for k in range(600)] + [60.0 + 0.01 * k for k in range(1, 41)]
+    times += [60.5, 61.0]
+    late_t = 60.205
+    z = {t: np.array([[0.5 * t, np.sin(t)], [3.0, 0.2 * t]]) for t in [*times, late_t]}
+    timely, late = Tracker(SPEC), Tracker(SPEC)
+    for t in sorted(z):
+        who = ["a", "b"] if t < 60.0 or t > 60.4 else ["a"]
+        timely.update(t, who, z[t][: len(who)])
+        if t != late_t:
+            late.update(t, who, z[t][: len(who)])
+    late.update(late_t, ["a"], z[late_t][:1])
+    assert late.late_measurements == 1
+    np.testing.assert_array_equal(late.x, timely.x)
+    np.testing.assert_array_equal(late.p, timely.p)
+    assert list(late.t) == list(timely.t)
+    for tr in (timely, late):
+        tr.update(61.5, ["a", "b"], np.array([[30.0, 1.0], [3.0, 12.0]]))
+    np.testing.assert_array_equal(late.x, timely.x)
+
+
 def test_a_measurement_older_than_the_window_is_ignored(rng: np.random.Generator) -> None:
     tracker = Tracker(SPEC)
     for k in range(80):
