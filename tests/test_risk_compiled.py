@@ -64,6 +64,28 @@ def test_the_compiled_loop_is_the_python_loop() -> None:
     np.testing.assert_array_equal(compiled[1] > 0, python[1] > 0)
 
 
+def test_the_loop_s_exp_is_the_c_library_s_to_an_ulp() -> None:
+    """Its own exp (the vectorisable one) against math.exp over the loop's range, x ≤ 0;
+    below -708 (denormals, and 0 from -745) it gives 0."""
+    import math
+
+    rng = np.random.default_rng(3)
+    xs = np.concatenate(
+        (
+            [0.0, -0.0, -1e-300, -0.5 * math.log(2.0), -1.0, -700.0, -708.0],
+            -rng.exponential(20.0, 3000),
+        )
+    )
+    for x in xs.tolist():
+        want = math.exp(x) if x >= -708.0 else 0.0
+        got = risk_compiled._exp(x)
+        if want == 0.0:
+            assert got == 0.0, x
+        else:
+            assert abs(got - want) <= 2.3e-16 * want, x  # one unit in the last place
+    assert risk_compiled._exp(-709.0) == 0.0 and risk_compiled._exp(-1e6) == 0.0
+
+
 def test_a_scenario_asking_for_numba_runs_it(tmp_path: Path) -> None:
     result = CliRunner().invoke(
         cli, ["run", str(OK), "--set", 'market.risk_backend="numba"', "--out", str(tmp_path)]
