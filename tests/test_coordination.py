@@ -276,7 +276,8 @@ def test_line_of_sight_on_clipped_walls_is_line_of_sight_on_the_map(world_dir: s
     rng = np.random.default_rng(11)
     x0, y0, x1, y1 = world.bounds
     starts = rng.uniform((x0, y0), (x1, y1), (600, 2))
-    starts[::3] = np.round(starts[::3] / TILE_M) * TILE_M  # on a tile's corner or edge
+    starts[::3] = np.round(starts[::3] / TILE_M) * TILE_M  # on a tile's corner
+    starts[1::3, 0] = np.round(starts[1::3, 0] / TILE_M) * TILE_M  # on a tile's edge
     starts = starts[shapely.contains_xy(world.free, starts[:, 0], starts[:, 1])]
     blocked = 0
     for xy in starts[:150]:

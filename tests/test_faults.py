@@ -93,6 +93,22 @@ def test_the_horizon_with_tasks_open_is_a_livelock_only_when_the_mission_stalled
     assert (limit_s - details["last_task_done_s"] >= window_s) is livelock
 
 
+def test_a_task_released_within_the_window_before_the_horizon_is_no_stall() -> None:
+    # the last task done 6.5 s before the horizon, but task3 released 2 s before it: the
+    # robots have something new to do, so the mission has not stalled
+    o = _run(
+        IPOL5,
+        "non-adaptive",
+        0,
+        "time_limit_s=28",
+        "invariants.deadlock_window_s=3",
+        "tasks[2].release_s=26.0",
+    )
+    inv, details = o.record["invariants"], o.record["invariant_details"]
+    assert details["horizon_reached"] and 28.0 - details["last_task_done_s"] > 3.0
+    assert not inv["livelock"] and not inv["no_lost_task"]
+
+
 def test_a_finished_run_did_not_reach_its_horizon() -> None:
     o = _run(R2, "non-adaptive", 0)
     assert o.record["finished"]

@@ -84,6 +84,7 @@ def test_the_loop_s_exp_is_the_c_library_s_to_an_ulp() -> None:
         else:
             assert abs(got - want) <= 2.3e-16 * want, x  # one unit in the last place
     assert risk_compiled._exp(-709.0) == 0.0 and risk_compiled._exp(-1e6) == 0.0
+    assert math.isnan(risk_compiled._exp(math.nan))  # as the C library's
 
 
 def test_a_scenario_asking_for_numba_runs_it(tmp_path: Path) -> None:

@@ -263,9 +263,9 @@ def test_a_late_measurement_before_the_kept_history_refilters_from_the_checkpoin
 
 
 def test_late_measurements_after_the_window_slid_and_grew_refilter_as_timely_ones() -> None:
-    """Rings that wrapped (60 s at 10 Hz through a 3 s window) and grew (a burst of 40
+    """A window that slid for a minute (60 s at 10 Hz through 3 s) and a burst (40
     measurements in 0.4 s for one person): a late measurement lands where a timely one
-    would have, in whatever ring slot, and gives the timely track, bit for bit."""
+    would have and gives the timely track, bit for bit."""
     times = [0.1 * k for k in range(600)] + [60.0 + 0.01 * k for k in range(1, 41)]
     times += [60.5, 61.0]
     late_t = 60.205

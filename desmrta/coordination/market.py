@@ -102,9 +102,9 @@ class Market(ActiveCoordination):
         return Begun(agent.now, tasks, dist, reachable, paths, times, tracker)
 
     def cannot_win(self, agent: Agent, begun: Begun, task: str, cost: float) -> bool:
-        """Whether inserting ``task`` into this robot's plan costs at least ``cost`` (less
-        a rounding margin) by distance alone: risk only adds to a cost, so the evaluation's
-        risk cannot change the answer and need not be computed."""
+        """Whether inserting ``task`` into this robot's plan costs more than ``cost`` (by a
+        margin far above rounding) by distance alone: risk only adds to a cost, so the
+        evaluation's risk cannot change the answer and need not be computed."""
         table = CostTable(
             begun.dist,
             _Between(self, agent, begun.tasks),

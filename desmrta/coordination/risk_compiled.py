@@ -39,8 +39,10 @@ _LN2_LO = 1.90821492927058770002e-10
 #: 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits
 _ROUND = 6755399441055744.0
 _ROUND_BITS = 0x4338000000000000
-#: exp(x) below this is a denormal or 0; the loop's overlaps there are 0
+#: the loop's exp is 0 below this (exp(-708) is 3.3e-308; below -708.4 it is subnormal)
 _EXP_MIN = -708.0
+#: and saturates above this (x = -m/2 ≤ 0 in the loop; a larger x would overflow 2ⁿ)
+_EXP_MAX = 709.0
 _C = tuple(1.0 / math.factorial(k) for k in range(14))
 
 
@@ -50,14 +52,17 @@ def _bits(x: float) -> int:
 
 
 def _from_bits(k: int) -> float:
-    """The float whose IEEE 754 bits are ``k`` (compiled: a bit cast)."""
-    return float(np.int64(k).view(np.float64))
+    """The float whose IEEE 754 bits are ``k``'s low 64 (compiled: a bit cast of an int64,
+    whose shifts wrap)."""
+    return float(np.uint64(k & 0xFFFF_FFFF_FFFF_FFFF).view(np.float64))
 
 
 def _exp(x: float) -> float:
-    """exp(x) for x ≤ 0 in operations a compiler vectorises; 0 below ``_EXP_MIN``."""
-    ok = x >= _EXP_MIN
+    """exp(x) in operations a compiler vectorises (selects, no branches): 0 below
+    ``_EXP_MIN``, NaN for NaN (as the C library's), exp(``_EXP_MAX``) above it."""
+    ok = not x < _EXP_MIN  # NaN passes, and propagates through the arithmetic below
     x = x if ok else _EXP_MIN
+    x = _EXP_MAX if x > _EXP_MAX else x
     t = x * _LOG2E + _ROUND
     n = t - _ROUND  # the nearest integer to x / ln 2
     r = (x - n * _LN2_HI) - n * _LN2_LO  # |r| ≤ ln 2 / 2

@@ -310,6 +310,8 @@ class ActiveCoordination:
             return
         begun = self.begin_evaluation(agent)
         if task not in begun.tasks:
+            if isinstance(begun, Begun):
+                self.defer(begun)  # this instant's evaluation, as the old one was kept
             return
         if isinstance(begun, Begun):
             # most of a fleet's robots are far from a rebid task: by distance alone they

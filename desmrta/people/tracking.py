@@ -346,6 +346,7 @@ class Tracker:
         write into ``x``, ``p`` and ``t`` in place and append to ``ids``, so those are
         copied; the rest is only read by the queries (or rebuilt, never changed in place)."""
         snap = copy.copy(self)
+        snap.events = deque(maxlen=self.events.maxlen)  # its own: popping it pops nothing here
         snap.ids = list(self.ids)
         snap.x, snap.p, snap.t = self.x.copy(), self.p.copy(), self.t.copy()
         snap.first_seen = self.first_seen.copy()

@@ -11,8 +11,8 @@
 - ``deadlock``: tasks are open, no robot is executing a plan, and no living robot has
   moved for ``invariants.deadlock_window_s``; the run stops and reports who waits for what;
 - ``livelock``: the run reached its simulated horizon with tasks open while robots were
-  still active and no task had been done for ``invariants.deadlock_window_s`` (robots
-  busy, mission stalled), or its computation passed the wall-clock guard
+  still active and no task had been done or released for ``invariants.deadlock_window_s``
+  (robots busy, mission stalled), or its computation passed the wall-clock guard
   ``invariants.wall_limit_s``. A run still doing tasks when the horizon came is not a
   livelock but too short or too small a fleet: it fails ``no_lost_task`` and its details
   say ``horizon_reached`` and when the last task was done (a fleet-sizing study's runs
@@ -179,11 +179,12 @@ def report(run: InvariantRun, mon: Monitor, end: float) -> dict[str, Any]:
     hit_limit = bool(open_tasks) and mon.deadlock is None and not mon.wall_tripped
     done_at = [t.done_at for t in tasks.values() if t.done_at is not None]
     last_done = max(done_at) if done_at else None
-    # a stalled mission: nothing done for a deadlock window before the horizon (from the
-    # start of the run if nothing was ever done)
-    stalled = end - (last_done if last_done is not None else 0.0) >= (
-        run.spec.invariants.deadlock_window_s
-    )
+    # a stalled mission: nothing done, and nothing new to do, for a deadlock window before
+    # the horizon (a task released late restarts the clock: robots on their way to it are
+    # busy, not stalled)
+    released = [t.release_s for t in tasks.values() if t.release_s <= end]
+    since = max([0.0, *released, *done_at])
+    stalled = end - since >= run.spec.invariants.deadlock_window_s
     flags = {
         "unique_owner": not mon.violations,
         "no_duplicate_execution": run.mission.duplicate_executions == 0,

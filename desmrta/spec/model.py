@@ -320,7 +320,10 @@ class InvariantsSpec:
         "0: a fixed grace",
     )
     deadlock_window_s: float = spec_field(
-        60.0, gt=0.0, doc="no robot moving this long with tasks open is a deadlock"
+        60.0,
+        gt=0.0,
+        doc="no robot moving this long with tasks open is a deadlock; at the time limit, no "
+        "task done or released this long is a livelock",
     )
     wall_limit_s: float = spec_field(
         300.0, gt=0.0, doc="wall-clock guard: a run computing longer is stopped (livelock)"
