@@ -52,8 +52,8 @@ class SightTiles:
     A ray from a robot in a square to a person within ``range_m`` lies inside the square
     grown by the range, where the walls clipped to the square grown by a little more are
     the walls themselves (the clip only cuts edges at its border, metres away): its
-    intersection test is the same, on a few hundred vertices instead of the map's (the
-    hospital's 637 wall polygons have 17 074; about ten times faster per test). Squares
+    intersection test is the same, on about 1 200 vertices instead of the map's 17 074
+    (the hospital's 637 wall polygons; about ten times faster per test). Squares
     are clipped on first use, and a clip GEOS calls invalid is redone by an overlay.
     """
 
