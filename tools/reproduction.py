@@ -18,6 +18,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from desmrta.sim.invariants import SOUND
+
 #: Table II of the paper (SPEC §10): (median, mean) per metric; rows absent in the text are
 #: absent here.
 PAPER: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
@@ -248,12 +250,10 @@ def rebids(c: dict[tuple[str, str, str], list[dict[str, Any]]]) -> str:
 
 
 def holds(r: dict[str, Any]) -> bool:
-    """Whether a run held every invariant (a flag the record lacks does not hold)."""
+    """Whether a run held every invariant (:data:`desmrta.sim.invariants.SOUND`); a flag
+    the record lacks reads as false: a missing guarantee fails, a missing failure does not."""
     inv = r["invariants"]
-    good = ("unique_owner", "no_duplicate_execution", "no_lost_task")
-    return all(inv.get(k) is True for k in good) and not any(
-        inv.get(k) is True for k in ("deadlock", "livelock")
-    )
+    return all(inv.get(k, False) is v for k, v in SOUND.items())
 
 
 def health(directory: Path) -> str:

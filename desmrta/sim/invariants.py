@@ -22,8 +22,9 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Generator
+from collections.abc import Generator, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import simpy
@@ -31,6 +32,18 @@ import simpy
 if TYPE_CHECKING:
     from desmrta.sim.views import InvariantRun
     from desmrta.spec.model import ScenarioSpec
+
+
+#: each invariant of the run record, and the value it has in a sound run
+SOUND: Mapping[str, bool] = MappingProxyType(
+    {
+        "unique_owner": True,
+        "no_duplicate_execution": True,
+        "no_lost_task": True,
+        "deadlock": False,
+        "livelock": False,
+    }
+)
 
 
 def latency_bound_s(spec: ScenarioSpec) -> float:

@@ -36,7 +36,7 @@ import numpy as np
 from desmrta.api import default_session, run_scenario
 from desmrta.errors import PluginError
 from desmrta.scenario.load import read_toml
-from desmrta.sim.invariants import latency_bound_s
+from desmrta.sim.invariants import SOUND, latency_bound_s
 from desmrta.sim.results import RunOutcome
 from desmrta.spec.model import LatencySpec
 
@@ -44,13 +44,7 @@ T = TypeVar("T")
 XY = tuple[float, float]
 
 #: what every run must report (``invariants`` of the run record)
-EXPECTED: Mapping[str, bool] = {
-    "unique_owner": True,
-    "no_duplicate_execution": True,
-    "no_lost_task": True,
-    "deadlock": False,
-    "livelock": False,
-}
+EXPECTED: Mapping[str, bool] = SOUND
 
 
 class Source(Protocol):

@@ -18,16 +18,9 @@ from desmrta.api import run_scenario
 from desmrta.errors import PluginError, UserError
 from desmrta.plugins import Registries, default_registries
 from desmrta.registry import Provider
+from desmrta.sim.invariants import SOUND
 from desmrta.spec.schema import parse
 
-#: the invariants of a run record and the value each must have for the run to be sound
-SOUND = {
-    "unique_owner": True,
-    "no_duplicate_execution": True,
-    "no_lost_task": True,
-    "deadlock": False,
-    "livelock": False,
-}
 _ABSENT = object()
 
 
