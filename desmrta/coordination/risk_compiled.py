@@ -66,21 +66,9 @@ def _exp(x: float) -> float:
     t = x * _LOG2E + _ROUND
     n = t - _ROUND  # the nearest integer to x / ln 2
     r = (x - n * _LN2_HI) - n * _LN2_LO  # |r| ≤ ln 2 / 2
-    c = _C
-    y = c[13]
-    y = y * r + c[12]
-    y = y * r + c[11]
-    y = y * r + c[10]
-    y = y * r + c[9]
-    y = y * r + c[8]
-    y = y * r + c[7]
-    y = y * r + c[6]
-    y = y * r + c[5]
-    y = y * r + c[4]
-    y = y * r + c[3]
-    y = y * r + c[2]
-    y = y * r + c[1]
-    y = y * r + c[0]
+    y = _C[13]
+    for k in range(12, -1, -1):  # Horner; a constant count, unrolled by the compiler
+        y = y * r + _C[k]
     scale = _from_bits((_bits(t) - _ROUND_BITS + 1023) << 52)  # 2ⁿ
     return y * scale if ok else 0.0
 
