@@ -308,21 +308,17 @@ class ActiveCoordination:
         task = p["task"]
         if self.buying is not None or task in self.plan or task in agent.known_done:
             return
-        begun = self.begin_evaluation(agent)
-        if task not in begun.tasks:
-            if isinstance(begun, Begun):
-                self.defer(begun)  # this instant's evaluation, as the old one was kept
-            return
-        if isinstance(begun, Begun):
+        ev = self.begin_evaluation(agent)
+        if isinstance(ev, Begun):
             # most of a fleet's robots are far from a rebid task: by distance alone they
             # would not ask for it, so its risk evaluation waits (deferred, not dropped:
             # one asked for later in this instant reads the tracks as they are now)
-            if self.cannot_win(agent, begun, task, float(p["cost"]) - 1e-9):
-                self.defer(begun)
+            if task not in ev.tasks or self.cannot_win(agent, ev, task, float(p["cost"]) - 1e-9):
+                self.defer(ev)
                 return
-            ev = self.finish_evaluation(agent, begun)
-        else:
-            ev = begun
+            ev = self.finish_evaluation(agent, ev)
+        elif task not in ev.tasks:
+            return
         mine = ev.table.insertion(
             self.plan, task, agent.market.max_plan_length, self.active is not None
         )

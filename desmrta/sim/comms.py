@@ -68,8 +68,7 @@ class MessageBus:
     ) -> tuple[float, Message] | None:
         """Count a message and draw what happens to it: its latency, or ``None`` if lost."""
         msg = Message(kind, src, dst, self.env.now, payload)
-        self.sent += 1
-        self.by_kind[kind] = self.by_kind.get(kind, 0) + 1
+        self._count(kind, 1)
         if self.spec.loss_probability > 0 and self.rng.random() < self.spec.loss_probability:
             self.lost += 1
             return None
@@ -85,6 +84,10 @@ class MessageBus:
             self._last_arrival[link] = arrival
             latency = arrival - self.env.now
         return latency, msg
+
+    def _count(self, kind: str, n: int) -> None:
+        self.sent += n
+        self.by_kind[kind] = self.by_kind.get(kind, 0) + n
 
     def broadcast(self, src: str, kind: str, payload: Mapping[str, Any]) -> None:
         """Send to every other robot (each copy is delayed or lost independently).
@@ -102,8 +105,7 @@ class MessageBus:
             now = self.env.now
             msgs = [Message(kind, src, dst, now, payload) for dst in self._inboxes if dst != src]
             if msgs:
-                self.sent += len(msgs)
-                self.by_kind[kind] = self.by_kind.get(kind, 0) + len(msgs)
+                self._count(kind, len(msgs))
                 self.env.process(_delivery(self.env, self.spec.latency_s, self, msgs))
             return
         groups: dict[float, list[Message]] = {}
