@@ -285,3 +285,31 @@ def test_a_standing_persons_track_is_rarely_moving() -> None:
     for k in range(20):
         walker.update(k * 0.1, ["w"], np.array([[0.1 * k, 0.0]]) + rng.normal(0, 0.05, (1, 2)))
     assert walker.moving()[0]
+
+
+def test_history_of_long_zero_runs_equals_the_filters_bit_for_bit() -> None:
+    """A run of zeros long enough to fill every window skips the filters (a far task's
+    risk is never evaluated): each stage, and the trend, are those the filters give."""
+
+    class Reference(RiskHistory):
+        def add(self, gamma: float) -> None:
+            self.zeros = -(10**9)  # never long enough: always the filters
+            super().add(gamma)
+
+    rng = np.random.default_rng(5)
+    for p in (P, replace(P, median_window_s=0.5), replace(P, trend_window_s=3.0)):
+        w = Windows.of(p, 2.0)
+        raw: list[float] = []
+        while len(raw) < 400:
+            raw += [0.0] * int(rng.integers(0, 25)) + list(rng.uniform(0, 9, rng.integers(0, 6)))
+        fast, ref = RiskHistory(w), Reference(w)
+        slopes: list[tuple[bytes, bytes]] = []
+        for g in raw:
+            fast.add(g)
+            ref.add(g)
+            slopes.append((np.float64(fast.trend()).tobytes(), np.float64(ref.trend()).tobytes()))
+        assert (fast.raw, fast.median, fast.filtered) == (ref.raw, ref.median, ref.filtered)
+        assert all(a == b for a, b in slopes)
+        # the shortcut was taken: runs of zeros longer than every window together
+        runs = "".join("0" if g == 0.0 else "x" for g in raw).split("x")
+        assert sum(max(0, len(r) - (w.median + w.average + w.trend)) for r in runs) > 20

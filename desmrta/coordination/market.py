@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -66,9 +66,10 @@ class Market(ActiveCoordination):
     last_eval: Evaluation | None = None
     bid_log: dict[str, float] = field(default_factory=dict)
     _nid: itertools.count = field(default_factory=itertools.count)
-    _between: dict[tuple[str, str], float] = field(default_factory=dict)
     _deferred: Begun | None = None
     _unprofitable: list[str] = field(default_factory=list)
+    #: message kind → bound handler (or None), looked up once
+    _handlers: dict[str, Callable[[Agent, Message], None] | None] = field(default_factory=dict)
 
     # -- evaluation ---------------------------------------------------------------------
 
@@ -107,7 +108,7 @@ class Market(ActiveCoordination):
         evaluation's risk cannot change the answer and need not be computed."""
         table = CostTable(
             begun.dist,
-            _Between(self, agent, begun.tasks),
+            _Between(agent, begun.tasks),
             dict.fromkeys(begun.tasks, 0.0),
             agent.market.revenue,
         )
@@ -166,7 +167,7 @@ class Market(ActiveCoordination):
         risk_cost = {t: w * gamma[t] for t in tasks}
         # task-to-task distances on demand: a plan reads a few, and building all T² of them
         # every planning step was a fleet's cost that grew with the square of its tasks
-        table = CostTable(dist, _Between(self, agent, tasks), risk_cost, agent.market.revenue)
+        table = CostTable(dist, _Between(agent, tasks), risk_cost, agent.market.revenue)
         direct = {t: dist[t] + risk_cost[t] for t in tasks}
         ev = Evaluation(
             begun.t,
@@ -183,14 +184,6 @@ class Market(ActiveCoordination):
         )
         self.last_eval = ev
         return ev
-
-    def _dist_between(self, agent: Agent, a: str, b: str) -> float:
-        key = (a, b)
-        d = self._between.get(key)
-        if d is None:
-            d = agent.distance_between(a, b)
-            self._between[key] = d
-        return d
 
     def forget(self, agent: Agent, robots: set[str]) -> None:
         """Teammates presumed dead: their plans no longer hold tasks (passive coordination
@@ -365,30 +358,44 @@ class Market(ActiveCoordination):
 
     def on_message(self, agent: Agent, msg: Message) -> bool:
         """Handle a market message; returns False for kinds the market does not know."""
-        handler = getattr(self, f"_on_{msg.kind}", None)
+        kind = msg.kind
+        handler = self._handlers.get(kind)
+        if handler is None:
+            handler = self._handlers[kind] = getattr(self, f"_on_{kind}", None)
         if handler is None:
             return False
         handler(agent, msg)
         return True
 
     def _on_plan(self, agent: Agent, msg: Message) -> None:
+        # a fleet's R − 1 copies of every robot's plan at every planning step: the common
+        # case (nothing new done, no task of ours in it) takes set operations, not loops
         p = msg.payload
         prev = self.others.get(msg.src)
         if prev is not None and prev.stamp > p["stamp"]:
             return  # reordered: an older plan arrived after a newer one
-        for t in p.get("done", ()):
-            if t not in agent.known_done:
-                self.learn_done(agent, t)  # its "done" was lost, or came while cut off
+        known = agent.known_done
+        done = p.get("done", ())
+        if not known.issuperset(done):
+            for t in done:
+                if t not in known:
+                    self.learn_done(agent, t)  # its "done" was lost, or came while cut off
+        tasks = p["tasks"]
+        claims = p.get("claims")
         info = PlanInfo(
             msg.src,
-            tuple(t for t in p["tasks"] if t not in agent.known_done),
+            tuple(tasks) if known.isdisjoint(tasks) else tuple(t for t in tasks if t not in known),
             dict(p["costs"]),
             float(p["stamp"]),
             p["active"],
             frozenset(p["contracted"]),
-            {t: (float(c[0]), float(c[1])) for t, c in p.get("claims", {}).items()},
+            {t: (float(c[0]), float(c[1])) for t, c in claims.items()} if claims else {},
         )
         self.others[msg.src] = info
+        if not self.plan:
+            # nothing of ours to lock or to lose: _lock_claims would leave no claims
+            self.claims = {}
+            return
         self._lock_claims(agent.now)  # the plan may have moved on since it was last sent
         for t in list(self.plan):
             if t in info.tasks and self._they_win(t, info):
@@ -475,11 +482,10 @@ class Market(ActiveCoordination):
 
 class _Between(Mapping[str, Mapping[str, float]]):
     """``between[a][b]`` over an evaluation's tasks: the FMM distance from task a's
-    location to task b's, read from the market's cache and filled on first use (static:
-    tasks do not move)."""
+    location to task b's, as the agent gives it (the run keeps it: tasks do not move)."""
 
-    def __init__(self, market: Market, agent: Agent, tasks: Sequence[str]):
-        self._market, self._agent, self._tasks = market, agent, tuple(tasks)
+    def __init__(self, agent: Agent, tasks: Sequence[str]):
+        self._agent, self._tasks = agent, tuple(tasks)
 
     def __getitem__(self, a: str) -> Mapping[str, float]:
         return _BetweenRow(self, a)
@@ -496,8 +502,7 @@ class _BetweenRow(Mapping[str, float]):
         self._table, self._a = table, a
 
     def __getitem__(self, b: str) -> float:
-        t = self._table
-        return t._market._dist_between(t._agent, self._a, b)
+        return self._table._agent.distance_between(self._a, b)
 
     def __iter__(self) -> Iterator[str]:
         return (b for b in self._table._tasks if b != self._a)

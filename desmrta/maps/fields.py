@@ -6,12 +6,14 @@ every robot, plan and planning step — in memory within a process, on disk acro
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
 import tempfile
 import zipfile
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,9 +36,14 @@ class DistanceField:
     grad_x: FloatArray
     grad_y: FloatArray
 
+    @functools.cached_property
+    def sampler(self) -> Callable[[float, float], tuple[float, float, float]]:
+        """(x, y) → bilinear (value, ∂x, ∂y) over the finite cells among the four nearest."""
+        return _sampler(self)
+
     def at(self, xy: tuple[float, float]) -> float:
         """Distance from ``xy`` to the goal, bilinear over the navigable neighbours."""
-        value, _, _ = _sample(self, xy[0], xy[1])
+        value, _, _ = self.sampler(xy[0], xy[1])
         return value
 
     def at_many(self, xy: FloatArray) -> FloatArray:
@@ -90,39 +97,47 @@ def _gradient(values: FloatArray, res: float) -> tuple[FloatArray, FloatArray]:
     return grads[0], grads[1]
 
 
-def _sample(f: DistanceField, x: float, y: float) -> tuple[float, float, float]:
-    """Bilinear value and gradient at (x, y) over the finite cells among the four nearest."""
+def _sampler(f: DistanceField) -> Callable[[float, float], tuple[float, float, float]]:
+    """:attr:`DistanceField.sampler`, with the grid's numbers bound once: a descent samples
+    its field a few dozen times a path, and looking them up at every sample cost more than
+    its arithmetic."""
     grid = f.grid
     res = grid.resolution_m
-    cx = (x - grid.origin[0]) / res - 0.5
-    cy = (y - grid.origin[1]) / res - 0.5
-    c0 = math.floor(cx)
-    r0 = math.floor(cy)
-    tx = cx - c0
-    ty = cy - r0
+    ox, oy = grid.origin
     rows, cols = grid.shape
     # ``item`` reads a Python float: the path's descent samples the field a few hundred
     # thousand times a study, and numpy scalars cost more to index and to add than floats
     # (the same IEEE arithmetic, in the same order: the same paths to the last bit)
     value_at, gx_at, gy_at = f.values.item, f.grad_x.item, f.grad_y.item
-    total_w = value = gx = gy = 0.0
-    for r, wy in ((r0, 1.0 - ty), (r0 + 1, ty)):
-        if not 0 <= r < rows:
-            continue
-        for c, wx in ((c0, 1.0 - tx), (c0 + 1, tx)):
-            if not 0 <= c < cols:
+    inf, floor = math.inf, math.floor
+
+    def sample(x: float, y: float) -> tuple[float, float, float]:
+        cx = (x - ox) / res - 0.5
+        cy = (y - oy) / res - 0.5
+        c0 = floor(cx)
+        r0 = floor(cy)
+        tx = cx - c0
+        ty = cy - r0
+        total_w = value = gx = gy = 0.0
+        for r, wy in ((r0, 1.0 - ty), (r0 + 1, ty)):
+            if not 0 <= r < rows:
                 continue
-            v = value_at(r, c)
-            if v == math.inf:
-                continue
-            w = wx * wy
-            total_w += w
-            value += w * v
-            gx += w * gx_at(r, c)
-            gy += w * gy_at(r, c)
-    if total_w <= 1e-12:
-        return math.inf, 0.0, 0.0
-    return value / total_w, gx / total_w, gy / total_w
+            for c, wx in ((c0, 1.0 - tx), (c0 + 1, tx)):
+                if not 0 <= c < cols:
+                    continue
+                v = value_at(r, c)
+                if v == inf:
+                    continue
+                w = wx * wy
+                total_w += w
+                value += w * v
+                gx += w * gx_at(r, c)
+                gy += w * gy_at(r, c)
+        if total_w <= 1e-12:
+            return inf, 0.0, 0.0
+        return value / total_w, gx / total_w, gy / total_w
+
+    return sample
 
 
 class Trails:
@@ -133,22 +148,25 @@ class Trails:
     Paths from nearby starts meet at the doors and corners they all wrap, so most of a
     planning step's paths cost a few steps.
 
-    The index is one integer per grid cell (-1: no trail; else the trail's number in the
-    high 32 bits and the segment's in the low), so indexing a trail is a few array
+    The index is one integer per grid cell (0: no trail; else the trail's number plus one
+    in the high 32 bits and the segment's in the low), so indexing a trail is a few array
     operations and a lookup one read: a third of the memory of the goal's field itself.
+    Zero for "none" lets the OS hand the array out as untouched zero pages: only the pages
+    trails cross are ever written (filling a hospital map's 4.7 MB with -1 touched every
+    page: 4 ms per task's field, most of it page faults).
     """
 
     def __init__(self, grid: OccupancyGrid):
         self.grid = grid
         self.paths: list[FloatArray] = []
-        self.cells = np.full(grid.free.size, -1, dtype=np.int64)
+        self.cells = np.zeros(grid.free.size, dtype=np.int64)
 
     def lookup(self, r: int, c: int) -> tuple[int, int] | None:
         rows, cols = self.grid.shape
         if not (0 <= r < rows and 0 <= c < cols):
             return None
         v: int = self.cells.item(r * cols + c)
-        return None if v < 0 else (v >> 32, v & 0xFFFFFFFF)
+        return None if v == 0 else ((v >> 32) - 1, v & 0xFFFFFFFF)
 
     def add(self, polyline: FloatArray, upto: int | None = None) -> None:
         """Index every cell the segments of ``polyline`` cross (first visitor wins).
@@ -179,8 +197,8 @@ class Trails:
         # first visitor wins: a cell's first sample along this polyline, and only if no
         # earlier trail has it
         cell, first = np.unique(code, return_index=True)
-        free = self.cells[cell] < 0
-        self.cells[cell[free]] = (tid << 32) | seg[inside][first[free]]
+        free = self.cells[cell] == 0
+        self.cells[cell[free]] = ((tid + 1) << 32) | seg[inside][first[free]]
 
 
 def descend(
@@ -208,7 +226,8 @@ def descend(
     res = f.grid.resolution_m
     h = step_m if step_m is not None else res
     x, y = start
-    value, gx, gy = _sample(f, x, y)
+    sample = f.sampler
+    value, gx, gy = sample(x, y)
     if not math.isfinite(value):
         raise ValueError(f"{start} is not connected to the goal {f.goal}")
     pts = [(x, y)]
@@ -231,7 +250,7 @@ def descend(
         moved = False
         if norm > 1e-9:
             nx, ny = x - step * gx / norm, y - step * gy / norm
-            nv, ngx, ngy = _sample(f, nx, ny)
+            nv, ngx, ngy = sample(nx, ny)
             # the sample extrapolates into a non-navigable cell from its navigable neighbours,
             # and along a wall the field's gradient leans into it: a step may not leave the
             # navigable cells, or the path would eat the clearance margin
@@ -248,7 +267,7 @@ def descend(
                 moved = True
         if not moved:
             x, y = _lowest_neighbour(f, x, y)
-            value, gx, gy = _sample(f, x, y)
+            value, gx, gy = sample(x, y)
         pts.append((x, y))
         if trails is not None:
             hit = _crossed(trails, pts[-2], pts[-1], res, origin_x, origin_y)
@@ -284,8 +303,8 @@ def _crossed(
         c = int((a[0] + u * (b[0] - a[0]) - ox) / res)
         if 0 <= r < rows and 0 <= c < cols:
             v: int = cell_at(r * cols + c)
-            if v >= 0:
-                return v >> 32, v & 0xFFFFFFFF
+            if v:
+                return (v >> 32) - 1, v & 0xFFFFFFFF
     return None
 
 

@@ -122,7 +122,12 @@ class RobotAgent:
 
     def distance_between(self, from_task: str, to_task: str) -> float:
         """FMM path length [m] from one task's location to another's."""
-        return self._run.navigator.distance(to_task, self._run.released[from_task])
+        run = self._run
+        key = (from_task, to_task)
+        d = run.between.get(key)
+        if d is None:
+            d = run.between[key] = run.navigator.distance(to_task, run.released[from_task])
+        return d
 
     def path(self, task_id: str, xy: XY | None = None) -> FloatArray:
         """Waypoints (N, 2) from ``xy`` (default: here) to the task."""

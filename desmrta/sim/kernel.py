@@ -49,6 +49,9 @@ class Run:
     strategies: list[Strategy] = field(default_factory=list)
     released: dict[str, tuple[float, float]] = field(default_factory=dict)
     counters: dict[str, int] = field(default_factory=dict)
+    #: (from task, to task) → FMM distance, filled on first use: tasks do not move, so it
+    #: is the same for every robot (each robot's own cache computed a fleet's T² again)
+    between: dict[tuple[str, str], float] = field(default_factory=dict)
     #: per pose sample (rounded time): each robot's heading and tracked people, when the
     #: run records tracks (``simulate(..., tracks=True)``)
     samples: dict[float, dict[str, Any]] = field(default_factory=dict)

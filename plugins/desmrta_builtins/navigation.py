@@ -70,6 +70,7 @@ class FMMNavigator:
         self.nav = nav
         self.params = params
         self._cache = cache
+        self._last_snap: tuple[XY, XY] | None = None
         self._goals = {g: self._snap(xy) for g, xy in goals.items()}
         self._fields: dict[str, DistanceField] = {}
         self._paths: dict[tuple[str, int, int], FloatArray] = {}
@@ -124,6 +125,16 @@ class FMMNavigator:
 
     def _snap(self, xy: XY) -> XY:
         """``xy`` itself if navigable, else the nearest navigable cell centre (rasterisation)."""
+        key = (float(xy[0]), float(xy[1]))
+        last = self._last_snap
+        if last is not None and last[0] == key:
+            # a planning step asks for every open task's distance from one point
+            return last[1]
+        out = self._snap_new(key)
+        self._last_snap = (key, out)
+        return out
+
+    def _snap_new(self, xy: XY) -> XY:
         if self.grid.is_navigable(xy):
             return (float(xy[0]), float(xy[1]))
         r0, c0 = self.grid.cell_of_point(float(xy[0]), float(xy[1]))

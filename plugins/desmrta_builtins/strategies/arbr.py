@@ -120,9 +120,22 @@ class RiskHistory:
     filtered: list[float] = field(default_factory=list)
     #: the trend of the last sample
     slope: float = 0.0
+    #: how many of the last raw samples are exactly zero
+    zeros: int = 0
 
     def add(self, gamma: float) -> None:
         w = self.windows
+        self.zeros = self.zeros + 1 if gamma == 0.0 else 0
+        if self.zeros > w.median + w.average + w.trend:
+            # every window reads only zeros (the median's, the average's of those, the
+            # trend's of those), so each stage gives 0.0: the value the fits below compute.
+            # A far task's risk is not evaluated (market.max_risk_tasks) and stays 0: in a
+            # 64-task run these are most of the samples
+            self.raw.append(0.0)
+            self.median.append(0.0)
+            self.filtered.append(0.0)
+            self.slope = 0.0
+            return
         self.raw.append(gamma)
         # windows of a few samples: plain Python beats numpy's per-call overhead here
         self.median.append(statistics.median(self.raw[-w.median :]))
