@@ -10,6 +10,7 @@ when a benchmark itself breaks, never because the machine is slow.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -101,10 +102,18 @@ def bench_tracking(quick: bool) -> dict[str, Any]:
     tr = Tracker(spec)
     tr.update(0.0, ids, rng.normal(0, 1, (n, 2)))
     t = [0.0]
+    # the same tracker with its predict and update compiled (tracking.backend = "compiled")
+    tc = Tracker(dataclasses.replace(spec, backend="compiled"))
+    tc.update(0.0, ids, rng.normal(0, 1, (n, 2)))
+    tc_t = [0.0]
 
     def step() -> None:
         t[0] += 0.1
         tr.update(t[0], ids, rng.normal(0, 1, (n, 2)))
+
+    def step_compiled() -> None:
+        tc_t[0] += 0.1
+        tc.update(tc_t[0], ids, rng.normal(0, 1, (n, 2)))
 
     filters = []
     for _ in range(n):
@@ -124,13 +133,17 @@ def bench_tracking(quick: bool) -> dict[str, Any]:
             kf.update(z)
 
     repeat = 50 if quick else 500
+    step_compiled()  # compiled (or loaded from numba's cache) before timing
     batched = timeit(step, repeat=repeat)
+    compiled = timeit(step_compiled, repeat=repeat)
     reference = timeit(step_filterpy, repeat=repeat)
     return {
         "people": n,
         "batched_us_per_tick": batched * 1e6,
+        "compiled_us_per_tick": compiled * 1e6,
         "filterpy_us_per_tick": reference * 1e6,
         "speedup": reference / batched,
+        "compiled_speedup": reference / compiled,
     }
 
 
@@ -474,9 +487,10 @@ def markdown(res: dict[str, Any]) -> str:
     )
     k = res["tracking"]
     lines.append(
-        f"| tracking step, {k['people']} people | {k['batched_us_per_tick']:.0f} µs/tick | "
-        f"filterpy, one filter per person: {k['filterpy_us_per_tick']:.0f} µs "
-        f"({k['speedup']:.1f}× faster) |"
+        f"| tracking step, {k['people']} people | {k['batched_us_per_tick']:.0f} µs/tick "
+        f"(compiled backend {k['compiled_us_per_tick']:.0f}) | filterpy, one filter per "
+        f"person: {k['filterpy_us_per_tick']:.0f} µs ({k['speedup']:.1f}× faster; compiled "
+        f"{k['compiled_speedup']:.1f}×) |"
     )
     f = res["fmm"]
     lines.append(

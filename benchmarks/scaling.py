@@ -8,12 +8,12 @@ default): robots and tasks at random navigable places, people walking back and f
 along random routes of the world's navigation graph (so nobody stands on a path for good).
 Everything is drawn from a fixed seed. The runs use the settings the fleet scenarios use
 (``worlds/aws-hospital/fleet-*.toml``: the compiled risk, a tick's shared detections fused
-in one update) and the defaults otherwise (waypoints at the grid's 0.05 m, ``fmm``
-navigation). Reported: CPU time per simulated second (caches warm), the same as a ratio
-to the fixed reference workload (``benchmarks/reference.py``) timed in the same run, and
-the exponent of a power-law fit per factor over issue 15's ranges (robots 2 → 32, people
-12 → 200, tasks 5 → 64). The machine's speed drifts by 2× within minutes: with
-``--repeat N`` each point is the least CPU time of N runs.
+in one update, by the compiled tracker) and the defaults otherwise (waypoints at the
+grid's 0.05 m, ``fmm`` navigation). Reported: CPU time per simulated second (caches warm),
+the same as a ratio to the fixed reference workload (``benchmarks/reference.py``) timed in
+the same run, and the exponent of a power-law fit per factor over issue 15's ranges
+(robots 2 → 32, people 12 → 200, tasks 5 → 64). The machine's speed drifts by 2× within
+minutes: with ``--repeat N`` each point is the least CPU time of N runs.
 """
 
 from __future__ import annotations
@@ -84,6 +84,7 @@ def scenario(
         'risk_backend = "numba"',
         "[tracking]",
         'fuse_shared = "per_tick"',
+        'backend = "compiled"',
     ]
     for i in range(robots):
         lines += ["[[robots]]", f'id = "robot{i + 1}"', f"start = [{pts[i][0]}, {pts[i][1]}]"]

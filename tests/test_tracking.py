@@ -373,3 +373,78 @@ def test_an_unknown_backend_is_a_user_error_naming_the_field() -> None:
         f"error: {r1}: tracking.backend: unknown value 'filterp'; did you mean 'filterpy'? "
         "(from --set tracking.backend=filterp)\n"
     )
+
+
+def test_the_compiled_filter_equals_the_batched_one_to_rounding(rng: np.random.Generator) -> None:
+    """One compiled predict-and-update per batch: the batched filter's states to ~1e-15
+    relative, for one shared step (the batched filter's matrix products) and mixed steps
+    (its block formulas), batches of one to fifty tracks."""
+    from desmrta.people.filter_compiled import predict_update
+    from desmrta.people.tracking import _predict, _update
+
+    worst = 0.0
+    for n in (1, 3, 12, 50):
+        for same_step in (True, False):
+            x = rng.normal(size=(n, 4))
+            a = rng.normal(size=(n, 4, 4))
+            p = a @ np.swapaxes(a, 1, 2) + np.eye(4)
+            dt = np.full(n, 0.1) if same_step else rng.uniform(0.0, 2.0, n)
+            z = x[:, :2] + rng.normal(0.0, 0.3, (n, 2))
+            want = _update(*_predict(x, p, dt, 0.1), z, 0.0025)
+            got = predict_update(x, p, dt, z, 0.1, 0.0025)
+            for g, w in zip(got, want, strict=True):
+                assert g.shape == w.shape
+                worst = max(worst, float(np.abs(g - w).max() / np.abs(w).max()))
+            np.testing.assert_array_equal(got[1], np.swapaxes(got[1], 1, 2))  # symmetric
+    assert 0.0 < worst < 1e-13  # rounding, not the last bit: BLAS orders its sums
+
+
+def test_the_compiled_backend_equals_the_batched_tracker_with_late_measurements(
+    rng: np.random.Generator,
+) -> None:
+    """The same measurement stream, late ones re-filtered, through both backends."""
+    compiled_spec = dataclasses.replace(SPEC, backend="compiled")
+    measurements = _measurements(rng)
+    delays = rng.uniform(0.0, 1.0, len(measurements))
+    order = np.argsort([m[0] + d for m, d in zip(measurements, delays, strict=True)], kind="stable")
+    batched, compiled = Tracker(SPEC), make_tracker(compiled_spec)
+    assert type(compiled) is Tracker
+    for j in order:
+        t, pid, z = measurements[j]
+        for tr in (batched, compiled):
+            tr.update(t, [pid], z[None])
+    assert compiled.late_measurements == batched.late_measurements > 10
+    assert compiled.ids == batched.ids
+    _close(compiled.x, batched.x)
+    _close(compiled.p, batched.p)
+    assert not np.array_equal(compiled.p, batched.p) or not np.array_equal(compiled.x, batched.x)
+
+
+def test_a_run_with_the_compiled_tracker_comes_out_as_the_batched_one() -> None:
+    from desmrta.api import run_scenario
+
+    r1 = Path(__file__).resolve().parents[1] / "worlds" / "arena-r1" / "r-i.toml"
+    a, b = (
+        run_scenario(r1, strategy="arbr", perception="conic", overrides=[f"tracking.backend={k}"])
+        for k in ("batched", "compiled")
+    )
+    assert a.record["metrics"] == b.record["metrics"]
+    assert a.record["tasks"] == b.record["tasks"]
+    risks = [[e["gamma"] for e in o.trace if e["kind"] == "risk"] for o in (a, b)]
+    assert len(risks[0]) == len(risks[1]) > 50
+    np.testing.assert_allclose(risks[1], risks[0], rtol=1e-9, atol=1e-12)
+
+
+def test_the_compiled_backend_without_numba_is_a_user_error_naming_the_field(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from click.testing import CliRunner
+
+    from desmrta.cli.main import cli
+    from desmrta.coordination import risk_compiled
+
+    monkeypatch.setattr(risk_compiled, "available", lambda: False)
+    r1 = Path(__file__).resolve().parents[1] / "worlds" / "arena-r1" / "r-i.toml"
+    result = CliRunner().invoke(cli, ["validate", str(r1), "--set", "tracking.backend=compiled"])
+    assert result.exit_code == 2 and result.stdout == ""
+    assert "tracking.backend" in result.stderr and "numba" in result.stderr

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from desmrta.interfaces import BoolArray, FloatArray
+from desmrta.people.filter_compiled import predict_update
 from desmrta.spec.model import TrackingSpec
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
@@ -73,6 +74,7 @@ class Tracker:
         self.q = spec.process_noise
         self.v0 = spec.initial_speed_std_mps
         self.window_s = spec.lost_timeout_s
+        self._compiled = spec.backend == "compiled"
         self.ids: list[str] = []
         self._index: dict[str, int] = {}
         self.x = np.zeros((0, 4))
@@ -212,6 +214,8 @@ class Tracker:
     ) -> tuple[FloatArray, FloatArray]:
         """Predict states ``x`` (N, 4), ``p`` (N, 4, 4) of tracks ``idx`` by ``dt`` (N,),
         then fuse measurements ``z`` (N, 2): the one place the filter's arithmetic runs."""
+        if self._compiled:
+            return predict_update(x, p, dt, z, self.q, self.r)
         x, p = _predict(x, p, dt, self.q)
         return _update(x, p, z, self.r)
 

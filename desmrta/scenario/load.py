@@ -175,6 +175,14 @@ def _check_backends(spec: ScenarioSpec, file: Path) -> None:
             found="numba",
             hint='numba (a dependency of desmrta) does not import: reinstall it, or use "numpy"',
         )
+    if spec.tracking.backend == "compiled" and not available():
+        raise SpecError(
+            file=file,
+            field="tracking.backend",
+            expected='"batched" or "filterpy", or "compiled" with numba installed',
+            found="compiled",
+            hint='numba (a dependency of desmrta) does not import: reinstall it, or use "batched"',
+        )
 
 
 def _check_starts_apart(

@@ -205,10 +205,12 @@ class TrackingSpec:
         "per_tick: kept until the robot's next perception tick and fused there, all of a "
         "tick's in one batched update (a fleet's R − 1 messages per tick), oldest first",
     )
-    backend: Literal["batched", "filterpy"] = spec_field(
+    backend: Literal["batched", "compiled", "filterpy"] = spec_field(
         "batched",
-        doc="batched: all people in a few numpy products; filterpy: one "
-        "filterpy.kalman.KalmanFilter per person (the reference, equal to rounding, slower)",
+        doc="batched: all people in a few numpy products; compiled: the batched filter's "
+        "predict and update as one numba loop per batch (equal to rounding, for fleets' "
+        "many small batches); filterpy: one filterpy.kalman.KalmanFilter per person (the "
+        "reference, equal to rounding, slower)",
     )
 
 
