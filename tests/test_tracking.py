@@ -299,21 +299,27 @@ def test_a_measurement_older_than_the_window_is_ignored(rng: np.random.Generator
 # --- tracking.backend = "filterpy" ----------------------------------------------------------
 
 
+def _feed_late_stream(rng: np.random.Generator, *trackers: Tracker) -> None:
+    """The same measurements to each tracker, each arriving after a random delay (so many
+    arrive late and are re-filtered)."""
+    measurements = _measurements(rng)
+    delays = rng.uniform(0.0, 1.0, len(measurements))
+    order = np.argsort([m[0] + d for m, d in zip(measurements, delays, strict=True)], kind="stable")
+    for j in order:
+        t, pid, z = measurements[j]
+        for tr in trackers:
+            tr.update(t, [pid], z[None])
+
+
 def test_the_filterpy_backend_equals_the_batched_tracker_with_late_measurements(
     rng: np.random.Generator,
 ) -> None:
     """Same measurements, late ones included: filterpy's per-person filters give the batched
     tracker's states and predictions to rounding."""
     spec = dataclasses.replace(SPEC, backend="filterpy")
-    measurements = _measurements(rng)
-    delays = rng.uniform(0.0, 1.0, len(measurements))
-    order = np.argsort([m[0] + d for m, d in zip(measurements, delays, strict=True)], kind="stable")
     batched, reference = Tracker(SPEC), make_tracker(spec)
     assert isinstance(reference, FilterpyTracker) and isinstance(make_tracker(SPEC), Tracker)
-    for j in order:
-        t, pid, z = measurements[j]
-        for tr in (batched, reference):
-            tr.update(t, [pid], z[None])
+    _feed_late_stream(rng, batched, reference)
     assert reference.late_measurements == batched.late_measurements > 10
     assert reference.ids == batched.ids
     _close(reference.x, batched.x)
@@ -403,16 +409,9 @@ def test_the_compiled_backend_equals_the_batched_tracker_with_late_measurements(
     rng: np.random.Generator,
 ) -> None:
     """The same measurement stream, late ones re-filtered, through both backends."""
-    compiled_spec = dataclasses.replace(SPEC, backend="compiled")
-    measurements = _measurements(rng)
-    delays = rng.uniform(0.0, 1.0, len(measurements))
-    order = np.argsort([m[0] + d for m, d in zip(measurements, delays, strict=True)], kind="stable")
-    batched, compiled = Tracker(SPEC), make_tracker(compiled_spec)
+    batched, compiled = Tracker(SPEC), make_tracker(dataclasses.replace(SPEC, backend="compiled"))
     assert type(compiled) is Tracker
-    for j in order:
-        t, pid, z = measurements[j]
-        for tr in (batched, compiled):
-            tr.update(t, [pid], z[None])
+    _feed_late_stream(rng, batched, compiled)
     assert compiled.late_measurements == batched.late_measurements > 10
     assert compiled.ids == batched.ids
     _close(compiled.x, batched.x)

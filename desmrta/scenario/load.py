@@ -167,22 +167,20 @@ def _check_backends(spec: ScenarioSpec, file: Path) -> None:
     """An optional compiled backend that is not installed is the user's to fix, here."""
     from desmrta.coordination.risk_compiled import available
 
-    if spec.market.risk_backend == "numba" and not available():
-        raise SpecError(
-            file=file,
-            field="market.risk_backend",
-            expected='"numpy", or "numba" with numba installed',
-            found="numba",
-            hint='numba (a dependency of desmrta) does not import: reinstall it, or use "numpy"',
-        )
-    if spec.tracking.backend == "compiled" and not available():
-        raise SpecError(
-            file=file,
-            field="tracking.backend",
-            expected='"batched" or "filterpy", or "compiled" with numba installed',
-            found="compiled",
-            hint='numba (a dependency of desmrta) does not import: reinstall it, or use "batched"',
-        )
+    # (field, the value that needs numba, the other values)
+    for name, value, found, others in (
+        ("market.risk_backend", spec.market.risk_backend, "numba", '"numpy"'),
+        ("tracking.backend", spec.tracking.backend, "compiled", '"batched" or "filterpy"'),
+    ):
+        if value == found and not available():
+            raise SpecError(
+                file=file,
+                field=name,
+                expected=f'{others}, or "{found}" with numba installed',
+                found=found,
+                hint="numba (a dependency of desmrta) does not import: reinstall it, or use "
+                + others.split(" or ")[0],
+            )
 
 
 def _check_starts_apart(
