@@ -313,3 +313,25 @@ def test_history_of_long_zero_runs_equals_the_filters_bit_for_bit() -> None:
         # the shortcut was taken: runs of zeros longer than every window together
         runs = "".join("0" if g == 0.0 else "x" for g in raw).split("x")
         assert sum(max(0, len(r) - (w.median + w.average + w.trend)) for r in runs) > 20
+
+
+def test_the_trend_of_two_and_three_samples_is_numpys_fit_bit_for_bit() -> None:
+    """The plain-float slope of the default windows against the least-squares fit in numpy
+    (mean, centred abscissae, dot products), on random and on tied values."""
+
+    def numpy_fit(y: list[float]) -> float:
+        x = np.arange(len(y), dtype=float)
+        x -= x.mean()
+        return float(np.dot(x, np.asarray(y) - np.mean(y)) / np.dot(x, x))
+
+    rng = np.random.default_rng(11)
+    h = RiskHistory(Windows.of(P, 2.0))
+    for scale in (1e-3, 1.0, 37.0, 1e4):
+        for k in range(20000):
+            n = 2 + k % 2
+            if k % 5:
+                y = list(rng.uniform(0.0, scale, n))
+            else:
+                y = list(rng.choice([0.0, 1.5, scale, 2 * scale / 3], n))
+            h.filtered = y
+            assert np.float64(h._fit(3)).tobytes() == np.float64(numpy_fit(y)).tobytes(), y
