@@ -2,13 +2,14 @@
 
     python benchmarks/scaling.py [--world worlds/aws-hospital] [--quick] [--limit S]
                                  [--json FILE] [--big] [--fleet FILE --fleet-limit S]
+                                 [--set KEY=VALUE ...]
 
 Scenarios are generated on the fly in a real world (the AWS RoboMaker hospital by
 default): robots and tasks at random navigable places, people walking back and forth
 along random routes of the world's navigation graph (so nobody stands on a path for good).
 Everything is drawn from a fixed seed. The runs use the settings the fleet scenarios use
 (``worlds/aws-hospital/fleet-*.toml``: the compiled risk, a tick's shared detections fused
-in one update, by the compiled tracker) and the defaults otherwise (waypoints at the
+in one update) and the defaults otherwise (waypoints at the
 grid's 0.05 m, ``fmm`` navigation). Reported: CPU time per simulated second (caches warm),
 the same as a ratio to the fixed reference workload (``benchmarks/reference.py``) timed in
 the same run, and the exponent of a power-law fit per factor over issue 15's ranges
@@ -23,6 +24,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +86,6 @@ def scenario(
         'risk_backend = "numba"',
         "[tracking]",
         'fuse_shared = "per_tick"',
-        'backend = "compiled"',
     ]
     for i in range(robots):
         lines += ["[[robots]]", f'id = "robot{i + 1}"', f"start = [{pts[i][0]}, {pts[i][1]}]"]
@@ -109,7 +110,7 @@ def _timed(path: Path, warm_s: float, overrides: list[str]) -> tuple[dict[str, A
     caches: its simulated, wall and CPU seconds, and its record."""
     from desmrta.api import run_scenario
 
-    run_scenario(path, seed=1, overrides=[f"time_limit_s={warm_s}"])
+    run_scenario(path, seed=1, overrides=[*overrides, f"time_limit_s={warm_s}"])
     t0, c0 = time.perf_counter(), time.process_time()
     o = run_scenario(path, seed=1, overrides=overrides)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -125,20 +126,25 @@ def _timed(path: Path, warm_s: float, overrides: list[str]) -> tuple[dict[str, A
 
 
 def measure(
-    world_dir: Path, robots: int, people: int, tasks: int, limit_s: float
+    world_dir: Path,
+    robots: int,
+    people: int,
+    tasks: int,
+    limit_s: float,
+    overrides: Sequence[str] = (),
 ) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "scale.toml"
         path.write_text(
             scenario(world_dir, robots, people, tasks, limit_s, seed=7), encoding="utf-8"
         )
-        timed, _ = _timed(path, 5.0, [])
+        timed, _ = _timed(path, 5.0, list(overrides))
     return {"robots": robots, "people": people, "tasks": tasks, **timed}
 
 
-def measure_file(path: Path, limit_s: float) -> dict[str, Any]:
+def measure_file(path: Path, limit_s: float, overrides: Sequence[str] = ()) -> dict[str, Any]:
     """A shipped scenario (e.g. ``fleet-32.toml``) for ``limit_s`` simulated seconds."""
-    timed, record = _timed(path, 2.0, [f"time_limit_s={limit_s}"])
+    timed, record = _timed(path, 2.0, [*overrides, f"time_limit_s={limit_s}"])
     return {"scenario": str(path), **timed, "tasks": len(record["tasks"])}
 
 
@@ -164,6 +170,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--fleet", type=Path, help="also run this scenario file (fleet-32.toml)")
     ap.add_argument("--fleet-limit", type=float, default=600.0, help="its simulated seconds")
+    ap.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field in every run, as desmrta run --set "
+        "(e.g. tracking.backend=compiled, to measure the compiled tracker)",
+    )
     args = ap.parse_args(argv)
     limit = args.limit or (30.0 if args.quick else 120.0)
     ref = reference_s()
@@ -171,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         "world": str(args.world),
         "limit_s": limit,
         "reference_s": ref,
+        "overrides": args.overrides,
         "sweeps": {},
     }
     print(f"reference workload: {ref * 1e3:.1f} ms", flush=True)
@@ -187,7 +203,9 @@ def main(argv: list[str] | None = None) -> int:
             tries = []
             for _ in range(args.repeat):
                 row_ref = reference_s(repeat=3)
-                row = measure(args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit)
+                row = measure(
+                    args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit, args.overrides
+                )
                 row["reference_s"] = row_ref
                 row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
                 tries.append(row)
@@ -206,12 +224,12 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     if args.big:
-        row = measure(args.world, 32, 200, 64, 600.0)
+        row = measure(args.world, 32, 200, 64, 600.0, args.overrides)
         out["big"] = row
         print(json.dumps(row), flush=True)
     if args.fleet:
         row_ref = reference_s(repeat=3)
-        row = measure_file(args.fleet, args.fleet_limit)
+        row = measure_file(args.fleet, args.fleet_limit, args.overrides)
         row["reference_s"] = row_ref
         row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
         out["fleet"] = row

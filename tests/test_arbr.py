@@ -329,9 +329,12 @@ def test_the_trend_of_two_and_three_samples_is_numpys_fit_bit_for_bit() -> None:
     for scale in (1e-3, 1.0, 37.0, 1e4):
         for k in range(20000):
             n = 2 + k % 2
-            if k % 5:
-                y = list(rng.uniform(0.0, scale, n))
-            else:
+            if k % 5 == 4:
                 y = list(rng.choice([0.0, 1.5, scale, 2 * scale / 3], n))
+            elif k % 5 == 3:
+                # tiny and subnormal values, where a decreasing pair's slope rounds to ±0
+                y = list(rng.choice([0.0, 5e-324, 1e-323, 2.2250738585072024e-308], n))
+            else:
+                y = list(rng.uniform(0.0, scale, n))
             h.filtered = y
             assert np.float64(h._fit(3)).tobytes() == np.float64(numpy_fit(y)).tobytes(), y

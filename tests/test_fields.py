@@ -527,3 +527,15 @@ def test_the_trail_index_is_the_first_visitor_of_every_crossed_cell(
         for c in range(cols):
             assert trails.lookup(r, c) == expected.get((r, c)), (r, c)
     assert trails.lookup(-1, 0) is None and trails.lookup(rows, cols) is None
+
+
+def test_a_sampled_field_pickles_and_samples_alike(room_field: DistanceField) -> None:
+    """The cached sampler (a closure) is not part of a field's state: a field pickles after
+    its first sample, and the copy samples as the original does."""
+    import pickle
+
+    before = room_field.at((1.3, 1.7))
+    copy = pickle.loads(pickle.dumps(room_field))
+    assert "sampler" not in copy.__dict__
+    assert copy.at((1.3, 1.7)) == before
+    assert copy.sampler(2.1, 0.9) == room_field.sampler(2.1, 0.9)

@@ -402,7 +402,7 @@ def test_the_compiled_filter_equals_the_batched_one_to_rounding(rng: np.random.G
                 assert g.shape == w.shape
                 worst = max(worst, float(np.abs(g - w).max() / np.abs(w).max()))
             np.testing.assert_array_equal(got[1], np.swapaxes(got[1], 1, 2))  # symmetric
-    assert 0.0 < worst < 1e-13  # rounding, not the last bit: BLAS orders its sums
+    assert worst < 1e-13  # rounding (BLAS orders numpy's sums), not always the last bit
 
 
 def test_the_compiled_backend_equals_the_batched_tracker_with_late_measurements(
@@ -416,7 +416,7 @@ def test_the_compiled_backend_equals_the_batched_tracker_with_late_measurements(
     assert compiled.ids == batched.ids
     _close(compiled.x, batched.x)
     _close(compiled.p, batched.p)
-    assert not np.array_equal(compiled.p, batched.p) or not np.array_equal(compiled.x, batched.x)
+    assert compiled._compiled and not batched._compiled
 
 
 def test_a_run_with_the_compiled_tracker_comes_out_as_the_batched_one() -> None:

@@ -69,7 +69,9 @@ class Market(ActiveCoordination):
     _deferred: Begun | None = None
     _unprofitable: list[str] = field(default_factory=list)
     #: message kind → bound handler (or None), looked up once
-    _handlers: dict[str, Callable[[Agent, Message], None] | None] = field(default_factory=dict)
+    _handlers: dict[str, Callable[[Agent, Message], None] | None] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     # -- evaluation ---------------------------------------------------------------------
 

@@ -16,6 +16,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import skfmm
@@ -40,6 +41,12 @@ class DistanceField:
     def sampler(self) -> Callable[[float, float], tuple[float, float, float]]:
         """(x, y) → bilinear (value, ∂x, ∂y) over the finite cells among the four nearest."""
         return _sampler(self)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the cached sampler is a closure (not picklable): it is made again on first use
+        state = dict(self.__dict__)
+        state.pop("sampler", None)
+        return state
 
     def at(self, xy: tuple[float, float]) -> float:
         """Distance from ``xy`` to the goal, bilinear over the navigable neighbours."""

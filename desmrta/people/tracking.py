@@ -6,6 +6,10 @@ suite checks the batched arithmetic against filterpy to 1e-9). Measurements carr
 observation time: one older than the track's state (a teammate's message that arrived
 late) is inserted in time order and the track is re-filtered from its last checkpoint, so
 a late measurement gives the estimate a timely one would have.
+
+The arithmetic of a batch is numpy's (the default), one compiled loop
+(``tracking.backend = "compiled"``, :mod:`desmrta.people.filter_compiled`: equal to
+rounding), or filterpy's own filter per person (:class:`FilterpyTracker`).
 """
 
 from __future__ import annotations
@@ -426,7 +430,8 @@ class FilterpyTracker(Tracker):
 
 
 def make_tracker(spec: TrackingSpec) -> Tracker:
-    """The tracker ``spec.backend`` names: the batched filter, or filterpy's per person."""
+    """The tracker ``spec.backend`` names: the batched filter (its predict and update in
+    numpy, or compiled), or filterpy's per person."""
     return FilterpyTracker(spec) if spec.backend == "filterpy" else Tracker(spec)
 
 

@@ -154,15 +154,15 @@ class RiskHistory:
         if len(y) < 2:
             return 0.0
         # the default window's two and three samples in plain floats: numpy's mean and dot
-        # for them, operation for operation (x is -½, ½ or -1, 0, 1, so its products are
-        # exact and the dot's order cannot matter; tested bit for bit): numpy's per-call
-        # cost was a twentieth of a 32-robot run
+        # for them, operation for operation (the dot sums from +0.0, which fixes the sign
+        # of a zero; x is -½, ½ or -1, 0, 1, so its products are exact; tested bit for
+        # bit): numpy's per-call cost was a twentieth of a 32-robot run
         if len(y) == 2:
             m = (y[0] + y[1]) / 2
-            return (-0.5 * (y[0] - m) + 0.5 * (y[1] - m)) / 0.5
+            return ((0.0 + -0.5 * (y[0] - m)) + 0.5 * (y[1] - m)) / 0.5
         if len(y) == 3:
             m = (y[0] + y[1] + y[2]) / 3
-            return ((y[2] - m) - (y[0] - m)) / 2.0
+            return (((0.0 + -1.0 * (y[0] - m)) + 0.0 * (y[1] - m)) + 1.0 * (y[2] - m)) / 2.0
         x = np.arange(len(y), dtype=float)
         x -= x.mean()
         return float(np.dot(x, np.asarray(y) - np.mean(y)) / np.dot(x, x))
