@@ -193,24 +193,27 @@ def main(argv: list[str] | None = None) -> int:
     for factor, values in SWEEPS.items():
         if args.no_sweeps or (args.only and factor not in args.only):
             continue
-        rows = []
-        for v in values:
-            cfg = dict(BASE, **{factor: v})
-            # the machine's speed drifts by 2x within minutes here: each run is repeated and
-            # the least CPU time kept (a slow spell only ever adds time; the reference, too
-            # short to follow the drift, is no divisor to pick by), with the reference timed
-            # right before it for the units
-            tries = []
-            for _ in range(args.repeat):
+        # the machine's speed drifts by 2x within minutes here: each run is repeated and
+        # the least CPU time kept (a slow spell only ever adds time; the reference, too
+        # short to follow the drift, is no divisor to pick by), with the reference timed
+        # right before it for the units. The repeats go round the sweep's points (all
+        # points once, then all again), so a drift slows every point alike instead of
+        # tilting the fit
+        tries: dict[int, list[dict[str, Any]]] = {v: [] for v in values}
+        for _ in range(args.repeat):
+            for v in values:
+                cfg = dict(BASE, **{factor: v})
                 row_ref = reference_s(repeat=3)
                 row = measure(
                     args.world, cfg["robots"], cfg["people"], cfg["tasks"], limit, args.overrides
                 )
                 row["reference_s"] = row_ref
                 row["cpu_per_sim_s_in_reference"] = row["cpu_per_sim_s"] / row_ref
-                tries.append(row)
-            row = min(tries, key=lambda r: r["cpu_per_sim_s"])
-            row["repeats"] = len(tries)
+                tries[v].append(row)
+        rows = []
+        for v in values:
+            row = min(tries[v], key=lambda r: r["cpu_per_sim_s"])
+            row["repeats"] = len(tries[v])
             rows.append(row)
             print(json.dumps(row), flush=True)
         lo, hi = FIT_RANGE[factor]
