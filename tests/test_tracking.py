@@ -447,3 +447,32 @@ def test_the_compiled_backend_without_numba_is_a_user_error_naming_the_field(
     result = CliRunner().invoke(cli, ["validate", str(r1), "--set", "tracking.backend=compiled"])
     assert result.exit_code == 2 and result.stdout == ""
     assert "tracking.backend" in result.stderr and "numba" in result.stderr
+
+
+def test_the_lazy_history_fold_gives_the_eager_folds_states_bit_for_bit(
+    rng: np.random.Generator,
+) -> None:
+    """The re-filtering history is folded into its checkpoint only now and then and before a
+    late measurement reads it: the states, to the last bit, of a fold at every update."""
+
+    class Eager(Tracker):
+        def _batch_update(self, idx: np.ndarray, t_obs: float, z: np.ndarray) -> None:
+            super()._batch_update(idx, t_obs, z)
+            for i in idx.tolist():
+                self._fold(i, t_obs - self.window_s)
+
+    # a window shorter than the delays: late measurements meet folded and stale history
+    spec = dataclasses.replace(SPEC, lost_timeout_s=0.3)
+    lazy, eager = Tracker(spec), Eager(spec)
+    _feed_late_stream(rng, lazy, eager)
+    assert lazy.late_measurements == eager.late_measurements > 10
+    assert lazy.ids == eager.ids
+    for a in ("x", "p", "t"):
+        assert getattr(lazy, a).tobytes() == getattr(eager, a).tobytes()
+    # and after the fold each would have made, the same history and checkpoints
+    for i in range(len(lazy.ids)):
+        lazy._fold(i, float(lazy.t[i]) - lazy.window_s)
+        assert lazy._hist[i].t == eager._hist[i].t
+        assert (lazy._checkpoint[i] is None) == (eager._checkpoint[i] is None)
+        if lazy._checkpoint[i] is not None:
+            assert lazy._checkpoint[i][2] == eager._checkpoint[i][2]

@@ -230,6 +230,12 @@ class Tracker:
         self.p[idx] = p
         self.t[idx] = t_obs
         horizon = t_obs - self.window_s
+        # the history is folded lazily: once it reaches a window further back than needed,
+        # and before a late measurement reads it (_insert_late). Folds at increasing
+        # horizons compose (the checkpoint is the last measurement before the latest
+        # horizon either way), so the history and checkpoint a late measurement meets are
+        # those of a fold at every update, at a thirtieth of the folds
+        stale = horizon - self.window_s
         hist = self._hist
         # iterating the arrays yields their rows as views, as z[j] would, for less
         for i, zj, xj, pj in zip(idx.tolist(), z, x, p, strict=True):
@@ -238,7 +244,7 @@ class Tracker:
             h.z.append(zj)
             h.x.append(xj)
             h.p.append(pj)
-            if h.t[0] < horizon:
+            if h.t[0] < stale:
                 self._fold(i, horizon)
 
     def _fold(self, i: int, horizon: float) -> None:
@@ -251,6 +257,8 @@ class Tracker:
 
     def _insert_late(self, i: int, t_obs: float, z: FloatArray) -> None:
         h = self._hist[i]
+        # the fold the track's last update would have made (see _batch_update)
+        self._fold(i, float(self.t[i]) - self.window_s)
         cp = self._checkpoint[i]
         if cp is not None and t_obs <= cp[2]:
             return  # older than the re-filtering window: its information is already stale
