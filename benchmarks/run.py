@@ -99,21 +99,21 @@ def bench_tracking(quick: bool) -> dict[str, Any]:
     spec = TrackingSpec()
     rng = np.random.default_rng(1)
     ids = [f"h{i}" for i in range(n)]
-    tr = Tracker(spec)
-    tr.update(0.0, ids, rng.normal(0, 1, (n, 2)))
-    t = [0.0]
+
+    def stepper(tr: Tracker) -> Callable[[], None]:
+        """One perception tick of ``tr`` per call, everyone seen (after a first tick)."""
+        tr.update(0.0, ids, rng.normal(0, 1, (n, 2)))
+        t = [0.0]
+
+        def step() -> None:
+            t[0] += 0.1
+            tr.update(t[0], ids, rng.normal(0, 1, (n, 2)))
+
+        return step
+
+    step = stepper(Tracker(spec))
     # the same tracker with its predict and update compiled (tracking.backend = "compiled")
-    tc = Tracker(dataclasses.replace(spec, backend="compiled"))
-    tc.update(0.0, ids, rng.normal(0, 1, (n, 2)))
-    tc_t = [0.0]
-
-    def step() -> None:
-        t[0] += 0.1
-        tr.update(t[0], ids, rng.normal(0, 1, (n, 2)))
-
-    def step_compiled() -> None:
-        tc_t[0] += 0.1
-        tc.update(tc_t[0], ids, rng.normal(0, 1, (n, 2)))
+    step_compiled = stepper(Tracker(dataclasses.replace(spec, backend="compiled")))
 
     filters = []
     for _ in range(n):

@@ -382,9 +382,9 @@ def test_an_unknown_backend_is_a_user_error_naming_the_field() -> None:
 
 
 def test_the_compiled_filter_equals_the_batched_one_to_rounding(rng: np.random.Generator) -> None:
-    """One compiled predict-and-update per batch: the batched filter's states to ~1e-15
-    relative, for one shared step (the batched filter's matrix products) and mixed steps
-    (its block formulas), batches of one to fifty tracks."""
+    """One compiled predict-and-update per batch: the batched filter's states to rounding
+    (1e-13 of a batch's largest entry), for one shared step (the batched filter's matrix
+    products) and mixed steps (its block formulas), batches of one to fifty tracks."""
     from desmrta.people.filter_compiled import predict_update
     from desmrta.people.tracking import _predict, _update
 

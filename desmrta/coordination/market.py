@@ -304,9 +304,12 @@ class Market(ActiveCoordination):
         """Stamp each task as it becomes locked (the plan's first, or under contract) and
         forget the stamp when it stops being locked: a claim says since when a robot has
         been driving to a task, or held it under contract."""
+        if not self.plan:
+            # nothing to lock: the common case of a fleet's idle robots, for every plan heard
+            self.claims = {}
+            return
         locked = set(self.contracted)
-        if self.plan:
-            locked.add(self.plan[0])
+        locked.add(self.plan[0])
         self.claims = {
             t: self.claims.get(t) or (now, self.advertised.get(t, math.inf))
             for t in self.plan
@@ -394,10 +397,6 @@ class Market(ActiveCoordination):
             {t: (float(c[0]), float(c[1])) for t, c in claims.items()} if claims else {},
         )
         self.others[msg.src] = info
-        if not self.plan:
-            # nothing of ours to lock or to lose: _lock_claims would leave no claims
-            self.claims = {}
-            return
         self._lock_claims(agent.now)  # the plan may have moved on since it was last sent
         for t in list(self.plan):
             if t in info.tasks and self._they_win(t, info):

@@ -3,18 +3,18 @@
 The batched filter (:func:`desmrta.people.tracking._predict` and ``_update``) runs about
 twenty numpy operations per batch, and a fleet's batches are small: one per robot per
 perception tick, a round of a few to a few dozen tracks. Each operation costs about a
-microsecond whatever it computes, so a 32-robot hospital run spent a fifth of its time
-in those two functions (docs/performance.md). Here the same formulas run per track in
-registers: the constant-velocity prediction in its block form (x ← x + dt·v;
-P ← F P Fᵀ + Q written out by 2 × 2 blocks, as ``_predict`` does when the steps differ),
-then the position update with the written-out 2 × 2 inverse, the short form and the
-symmetrisation of ``_update``.
+microsecond whatever it computes, so they were 13 % of a 32-robot hospital run and 22 %
+of the 32-robot scaling point (timed in the run, docs/performance.md). Here the same
+formulas run per track in registers: the constant-velocity prediction in its block form
+(x ← x + dt·v; P ← F P Fᵀ + Q written out by 2 × 2 blocks, as ``_predict`` does when the
+steps differ), then the position update with the written-out 2 × 2 inverse, the short
+form and the symmetrisation of ``_update``.
 
 Sums run in a fixed order where numpy's matrix products (BLAS, with fused multiply-adds)
-choose theirs, so the results equal the batched filter's to rounding (~1e-15 relative,
-tested), not to the last bit; the batched filter stays the default and the reference.
-numba compiles the loop on first use (about a second) and caches it on disk, as
-:mod:`desmrta.coordination.risk_compiled` does.
+choose theirs, so the results equal the batched filter's to rounding (tested to 1e-13 of
+a batch's largest entry), not always to the last bit; the batched filter stays the
+default and the reference. numba compiles the loop on first use (about a second) and
+caches it on disk, as :mod:`desmrta.coordination.risk_compiled` does.
 """
 
 from __future__ import annotations

@@ -167,19 +167,25 @@ def _check_backends(spec: ScenarioSpec, file: Path) -> None:
     """An optional compiled backend that is not installed is the user's to fix, here."""
     from desmrta.coordination.risk_compiled import available
 
-    # (field, the value that needs numba, the other values)
-    for name, value, found, others in (
-        ("market.risk_backend", spec.market.risk_backend, "numba", '"numpy"'),
-        ("tracking.backend", spec.tracking.backend, "compiled", '"batched" or "filterpy"'),
+    # (field, its value, the value that needs numba, the other values, the one to suggest)
+    for name, value, needs, others, fallback in (
+        ("market.risk_backend", spec.market.risk_backend, "numba", '"numpy"', '"numpy"'),
+        (
+            "tracking.backend",
+            spec.tracking.backend,
+            "compiled",
+            '"batched" or "filterpy"',
+            '"batched"',
+        ),
     ):
-        if value == found and not available():
+        if value == needs and not available():
             raise SpecError(
                 file=file,
                 field=name,
-                expected=f'{others}, or "{found}" with numba installed',
-                found=found,
+                expected=f'{others}, or "{needs}" with numba installed',
+                found=needs,
                 hint="numba (a dependency of desmrta) does not import: reinstall it, or use "
-                + others.split(" or ")[0],
+                + fallback,
             )
 
 
