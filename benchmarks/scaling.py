@@ -9,12 +9,13 @@ default): robots and tasks at random navigable places, people walking back and f
 along random routes of the world's navigation graph (so nobody stands on a path for good).
 Everything is drawn from a fixed seed. The runs use the settings the fleet scenarios use
 (``worlds/aws-hospital/fleet-*.toml``: the compiled risk, a tick's shared detections fused
-in one update) and the defaults otherwise (waypoints at the
-grid's 0.05 m, ``fmm`` navigation). Reported: CPU time per simulated second (caches warm),
-the same as a ratio to the fixed reference workload (``benchmarks/reference.py``) timed in
-the same run, and the exponent of a power-law fit per factor over issue 15's ranges
-(robots 2 → 32, people 12 → 200, tasks 5 → 64). The machine's speed drifts by 2× within
-minutes: with ``--repeat N`` each point is the least CPU time of N runs.
+in one update) and the defaults otherwise (waypoints at the grid's 0.05 m, ``fmm``
+navigation); ``--set`` overrides a field in every run. Reported: CPU time per simulated
+second (caches warm), the same as a ratio to the fixed reference workload
+(``benchmarks/reference.py``) timed in the same run, and the exponent of a power-law fit
+per factor over issue 15's ranges (robots 2 → 32, people 12 → 200, tasks 5 → 64). The
+machine's speed drifts by 2× within minutes: with ``--repeat N`` each point is the least
+CPU time of N runs, the repeats going round the sweep's points.
 """
 
 from __future__ import annotations
@@ -148,6 +149,27 @@ def measure_file(path: Path, limit_s: float, overrides: Sequence[str] = ()) -> d
     return {"scenario": str(path), **timed, "tasks": len(record["tasks"])}
 
 
+def _check_overrides(world_dir: Path, fleet: Path | None, overrides: Sequence[str]) -> str | None:
+    """What is wrong with ``--set`` (or the ``--fleet`` file), before any run: a base sweep
+    scenario and the fleet file loaded with the overrides, as a run would load them."""
+    from desmrta.api import default_session
+    from desmrta.errors import UserError
+
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            path = Path(d) / "sweep-scenario.toml"
+            path.write_text(
+                scenario(world_dir, BASE["robots"], BASE["people"], BASE["tasks"], 1.0, seed=7),
+                encoding="utf-8",
+            )
+            default_session().load(path, overrides=overrides)
+        if fleet is not None:
+            default_session().load(fleet, overrides=overrides)
+    except UserError as e:
+        return str(e)
+    return None
+
+
 def exponent(xs: list[float], ys: list[float]) -> float:
     lx, ly = np.log(xs), np.log(ys)
     return float(np.polyfit(lx, ly, 1)[0])
@@ -181,6 +203,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     limit = args.limit or (30.0 if args.quick else 120.0)
+    problem = _check_overrides(args.world, args.fleet, args.overrides)
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     ref = reference_s()
     out: dict[str, Any] = {
         "world": str(args.world),
